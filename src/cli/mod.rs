@@ -1,0 +1,85 @@
+//! Glue shared by the subcommands: reading inputs, printing diagnostics, writing outputs
+//! whole or not at all.
+
+pub mod batch;
+pub mod check;
+pub mod post;
+pub mod simulate;
+pub mod train;
+
+use std::io::Write as _;
+use std::path::Path;
+
+use gcode_reshape::diag::{self, Diagnostic};
+use gcode_reshape::machine::{self, Profile};
+
+/// A job failed; its diagnostics have been printed to stderr.
+#[derive(Debug)]
+pub struct Failed;
+
+pub type CmdResult = Result<(), Failed>;
+
+/// Prints diagnostics of `file` (whose text is `src`) to stderr.
+pub fn print_diags(file: &Path, src: &str, diags: &[Diagnostic]) {
+    if diags.is_empty() {
+        return;
+    }
+    eprint!("{}", diag::render_all(&file.display().to_string(), src, diags));
+}
+
+/// A one-line error about a file as a whole (cannot read, cannot write).
+pub fn file_error(file: &Path, message: impl std::fmt::Display) -> Failed {
+    eprintln!("{}: error: {message}", file.display());
+    Failed
+}
+
+/// Reads a whole text file.
+pub fn read_text(path: &Path) -> Result<String, Failed> {
+    let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
+    String::from_utf8(bytes)
+        .map_err(|e| file_error(path, format!("not UTF-8 text (byte {} is not valid)", e.utf8_error().valid_up_to())))
+}
+
+/// Reads and validates a machine profile; prints its diagnostics on failure.
+pub fn load_profile(path: &Path) -> Result<(String, Profile), Failed> {
+    let src = read_text(path)?;
+    match machine::load(&src) {
+        Ok(p) => Ok((src, p)),
+        Err(diags) => {
+            print_diags(path, &src, &diags);
+            Err(Failed)
+        }
+    }
+}
+
+/// Writes `content` to `path` whole or not at all: a temporary file beside it, then a rename.
+/// `None` or `-` writes to stdout.
+pub fn write_output(path: Option<&Path>, content: &[u8]) -> CmdResult {
+    match path {
+        None => write_stdout(content),
+        Some(p) if p.as_os_str() == "-" => write_stdout(content),
+        Some(p) => write_atomic(p, content),
+    }
+}
+
+fn write_stdout(content: &[u8]) -> CmdResult {
+    let mut out = std::io::stdout().lock();
+    out.write_all(content).and_then(|_| out.flush()).map_err(|e| file_error(Path::new("<stdout>"), e))
+}
+
+/// Temporary file in the same folder, then rename over the target.
+pub fn write_atomic(path: &Path, content: &[u8]) -> CmdResult {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| file_error(path, "not a file name"))?;
+    let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(content)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        file_error(path, format!("cannot write: {e}"))
+    })
+}

@@ -1,0 +1,257 @@
+//! The machine profile (SPEC.md): serde types, validated once at the edge with diagnostics at
+//! the key's line and column. After `load` the numerical core takes plain values.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::AXES;
+use crate::diag::{Diagnostic, Span};
+use crate::plan::Limits;
+use crate::servo::{AxisModel, Stribeck};
+use crate::snn::Snn;
+
+/// A validated machine profile.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    pub name: String,
+    pub period_ms: f64,
+    pub feed_max_mm_s: f64,
+    pub chord_error_mm: f64,
+    pub corner_tolerance_mm: f64,
+    pub decimals: u32,
+    /// Indexed by axis (0 = x, 1 = y, 2 = z); `None` where the profile has no such axis.
+    pub axes: [Option<AxisProfile>; AXES],
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct AxisProfile {
+    pub vel_max_mm_s: f64,
+    pub acc_max_mm_s2: f64,
+    pub jerk_max_mm_s3: Option<f64>,
+    /// Allowed travel [min, max] in program coordinates, mm.
+    pub travel_mm: Option<[f64; 2]>,
+    pub model: AxisModel,
+    pub plant: Option<Plant>,
+    pub friction: Option<Snn>,
+}
+
+/// The model machine's friction and encoder (read only by `simulate`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plant {
+    pub stribeck: Stribeck,
+    pub encoder_mm: f64,
+}
+
+impl Profile {
+    pub fn period_s(&self) -> f64 {
+        self.period_ms * 1e-3
+    }
+
+    /// The planner's limits. Axes the profile lacks get zero limits (a move on them is refused
+    /// before planning).
+    pub fn limits(&self) -> Limits {
+        let mut vel = [0.0; AXES];
+        let mut acc = [0.0; AXES];
+        let mut jerk = [None; AXES];
+        for (a, ax) in self.axes.iter().enumerate() {
+            if let Some(ax) = ax {
+                vel[a] = ax.vel_max_mm_s;
+                acc[a] = ax.acc_max_mm_s2;
+                jerk[a] = ax.jerk_max_mm_s3;
+            }
+        }
+        Limits {
+            period_s: self.period_s(),
+            feed_max_mm_s: self.feed_max_mm_s,
+            chord_error_mm: self.chord_error_mm,
+            corner_tolerance_mm: self.corner_tolerance_mm,
+            vel_max_mm_s: vel,
+            acc_max_mm_s2: acc,
+            jerk_max_mm_s3: jerk,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProfile {
+    name: String,
+    period_ms: Spanned<f64>,
+    feed_max_mm_s: Spanned<f64>,
+    chord_error_mm: Spanned<f64>,
+    #[serde(default)]
+    corner_tolerance_mm: Option<Spanned<f64>>,
+    decimals: Spanned<i64>,
+    axes: Spanned<BTreeMap<String, Spanned<RawAxis>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+struct RawAxis {
+    vel_max_mm_s: Spanned<f64>,
+    acc_max_mm_s2: Spanned<f64>,
+    #[serde(default)]
+    jerk_max_mm_s3: Option<Spanned<f64>>,
+    #[serde(default)]
+    travel_mm: Option<Spanned<[f64; 2]>>,
+    ka: Spanned<f64>,
+    kt: Spanned<f64>,
+    rg: Spanned<f64>,
+    J: Spanned<f64>,
+    B: Spanned<f64>,
+    kp: Spanned<f64>,
+    ki: Spanned<f64>,
+    kd: Spanned<f64>,
+    #[serde(default)]
+    plant: Option<RawPlant>,
+    #[serde(default)]
+    friction: Option<Snn>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlant {
+    fc: Spanned<f64>,
+    fs: Spanned<f64>,
+    fv: Spanned<f64>,
+    ws: Spanned<f64>,
+    encoder_mm: Spanned<f64>,
+}
+
+fn span_of<T>(s: &Spanned<T>) -> Span {
+    let r = s.span();
+    Span::new(r.start, r.end)
+}
+
+/// Collects range errors: `positive` and `non_negative` check a spanned number.
+struct Checker {
+    diags: Vec<Diagnostic>,
+}
+
+impl Checker {
+    fn positive(&mut self, key: &str, v: &Spanned<f64>) -> f64 {
+        let x = *v.get_ref();
+        if !(x > 0.0 && x.is_finite()) {
+            self.diags.push(Diagnostic::error(span_of(v), format!("`{key}` must be a positive number, found {x}")));
+        }
+        x
+    }
+    fn non_negative(&mut self, key: &str, v: &Spanned<f64>) -> f64 {
+        let x = *v.get_ref();
+        if !(x >= 0.0 && x.is_finite()) {
+            self.diags.push(Diagnostic::error(span_of(v), format!("`{key}` must be zero or positive, found {x}")));
+        }
+        x
+    }
+}
+
+fn axis_index(name: &str) -> Option<usize> {
+    match name {
+        "x" => Some(0),
+        "y" => Some(1),
+        "z" => Some(2),
+        _ => None,
+    }
+}
+
+/// Reads and validates a profile. Every problem found is reported, each at its key.
+pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
+    let raw: RawProfile = toml::from_str(src).map_err(|e| {
+        let span = e.span().map_or(Span::default(), |r| Span::new(r.start, r.end));
+        vec![
+            Diagnostic::error(span, e.message().trim().to_string())
+                .with_hint("see SPEC.md \"The machine profile\" for the accepted keys"),
+        ]
+    })?;
+    let mut c = Checker { diags: Vec::new() };
+    let period_ms = c.positive("period_ms", &raw.period_ms);
+    let feed_max_mm_s = c.positive("feed_max_mm_s", &raw.feed_max_mm_s);
+    let chord_error_mm = c.positive("chord_error_mm", &raw.chord_error_mm);
+    let corner_tolerance_mm =
+        raw.corner_tolerance_mm.as_ref().map_or(0.0, |v| c.non_negative("corner_tolerance_mm", v));
+    let decimals = *raw.decimals.get_ref();
+    if !(0..=9).contains(&decimals) {
+        c.diags.push(Diagnostic::error(span_of(&raw.decimals), format!("`decimals` must be 0 to 9, found {decimals}")));
+    }
+    let mut axes: [Option<AxisProfile>; AXES] = Default::default();
+    for (name, ax) in raw.axes.get_ref() {
+        let Some(a) = axis_index(name) else {
+            c.diags.push(
+                Diagnostic::error(span_of(ax), format!("unknown axis `{name}`"))
+                    .with_hint("axes are x, y and z (rotary axes are not supported yet)"),
+            );
+            continue;
+        };
+        let ax = ax.get_ref();
+        let model = AxisModel {
+            ka: c.positive("ka", &ax.ka),
+            kt: c.positive("kt", &ax.kt),
+            rg: c.positive("rg", &ax.rg),
+            J: c.positive("J", &ax.J),
+            B: c.non_negative("B", &ax.B),
+            kp: c.non_negative("kp", &ax.kp),
+            ki: c.non_negative("ki", &ax.ki),
+            kd: c.non_negative("kd", &ax.kd),
+        };
+        // The inverse zero dynamics are kd s^2 + kp s + ki: Hurwitz iff all three are > 0
+        // (or kd = 0 and kp, ki > 0 for the first-order case).
+        let (kp, ki, kd) = (model.kp, model.ki, model.kd);
+        let stable = ki > 0.0 && kp > 0.0 && kd >= 0.0;
+        if !stable {
+            c.diags.push(
+                Diagnostic::error(
+                    span_of(&ax.kp),
+                    format!("PID gains kp {kp}, ki {ki}, kd {kd} make the inverse unstable"),
+                )
+                .with_hint("the roots of kd s^2 + kp s + ki must lie in the left half plane: give kp > 0 and ki > 0"),
+            );
+        }
+        let plant = ax.plant.as_ref().map(|p| Plant {
+            stribeck: Stribeck {
+                fc: c.non_negative("fc", &p.fc),
+                fs: c.non_negative("fs", &p.fs),
+                fv: c.non_negative("fv", &p.fv),
+                ws: c.positive("ws", &p.ws),
+            },
+            encoder_mm: c.non_negative("encoder_mm", &p.encoder_mm),
+        });
+        let travel_mm = ax.travel_mm.as_ref().map(|t| {
+            let [lo, hi] = *t.get_ref();
+            if !(lo < hi) {
+                c.diags.push(Diagnostic::error(
+                    span_of(t),
+                    format!("`travel_mm` must be [min, max] with min < max, found [{lo}, {hi}]"),
+                ));
+            }
+            [lo, hi]
+        });
+        axes[a] = Some(AxisProfile {
+            vel_max_mm_s: c.positive("vel_max_mm_s", &ax.vel_max_mm_s),
+            acc_max_mm_s2: c.positive("acc_max_mm_s2", &ax.acc_max_mm_s2),
+            jerk_max_mm_s3: ax.jerk_max_mm_s3.as_ref().map(|j| c.positive("jerk_max_mm_s3", j)),
+            travel_mm,
+            model,
+            plant,
+            friction: ax.friction.clone(),
+        });
+    }
+    if axes.iter().all(Option::is_none) {
+        c.diags
+            .push(Diagnostic::error(span_of(&raw.axes), "the profile has no axis").with_hint("add an [axes.x] table"));
+    }
+    if !c.diags.is_empty() {
+        return Err(c.diags);
+    }
+    Ok(Profile {
+        name: raw.name,
+        period_ms,
+        feed_max_mm_s,
+        chord_error_mm,
+        corner_tolerance_mm,
+        decimals: decimals as u32,
+        axes,
+    })
+}

@@ -1,0 +1,145 @@
+//! The binary: command line, files, progress bars and exit codes. All the work is in the
+//! library; each subcommand's glue is in src/cli/.
+
+mod cli;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Parser)]
+#[command(
+    name = "gcode-reshape",
+    version,
+    about = "G-code post-processor that removes the tracking error of PID-driven CNC axes"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Post-process a program: the reshaped dense program to OUT (stdout by default).
+    Post {
+        /// The G-code program.
+        input: PathBuf,
+        #[command(flatten)]
+        post: PostArgs,
+        /// Output file; `-` or absent: stdout.
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+    },
+    /// Post-process every .nc .ngc .tap .gcode file under DIR into OUTDIR.
+    Batch {
+        dir: PathBuf,
+        #[command(flatten)]
+        post: PostArgs,
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        /// Parallel jobs (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// Run a program through the machine model and print the tracking error per axis.
+    Simulate {
+        input: PathBuf,
+        #[arg(long = "machine", value_name = "M.toml")]
+        machine: PathBuf,
+        /// Post-process (reshape) first.
+        #[arg(long)]
+        reshape: bool,
+        /// Write the sensor log (CSV) here.
+        #[arg(long, value_name = "LOG.csv")]
+        log: Option<PathBuf>,
+        /// Draw the tracking error over time (SVG).
+        #[arg(long, value_name = "P.svg")]
+        plot: Option<PathBuf>,
+        #[command(flatten)]
+        shape: ShapeArgs,
+    },
+    /// Learn each logged axis's friction from a sensor log into the profile.
+    Train {
+        #[arg(long = "machine", value_name = "M.toml")]
+        machine: PathBuf,
+        #[arg(long, value_name = "LOG.csv")]
+        log: PathBuf,
+        /// Write the trained profile here (default: M.toml itself).
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+        /// Also estimate each axis's J and B from the log.
+        #[arg(long)]
+        identify_dynamics: bool,
+        /// Draw the friction fit (SVG).
+        #[arg(long, value_name = "friction.svg")]
+        plot: Option<PathBuf>,
+    },
+    /// Parse and interpret only; print every diagnostic.
+    Check {
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Skip blocks that start with `/`.
+        #[arg(long)]
+        block_delete: bool,
+    },
+}
+
+/// The options of `post`, shared with `batch`.
+#[derive(Args, Clone)]
+pub struct PostArgs {
+    #[arg(long = "machine", value_name = "M.toml")]
+    pub machine: PathBuf,
+    /// Write the planned trajectory without compensation.
+    #[arg(long)]
+    pub no_reshape: bool,
+    /// Write a report of the job (.svg or .json).
+    #[arg(long, value_name = "R.svg|R.json")]
+    pub report: Option<PathBuf>,
+    #[command(flatten)]
+    pub shape: ShapeArgs,
+}
+
+/// How to reshape, shared by `post`, `batch` and `simulate --reshape`.
+#[derive(Args, Clone)]
+pub struct ShapeArgs {
+    /// Inversion method.
+    #[arg(long, value_enum, default_value_t = MethodArg::Exact)]
+    pub method: MethodArg,
+    /// `none`: reshape for inertia and damping alone, without a trained friction.
+    #[arg(long, value_enum)]
+    pub friction: Option<FrictionArg>,
+    /// Skip blocks that start with `/`.
+    #[arg(long)]
+    pub block_delete: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum MethodArg {
+    Exact,
+    Paper,
+}
+
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum FrictionArg {
+    None,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Post { input, post, output } => cli::post::run(&input, &post, output.as_deref()),
+        Command::Batch { dir, post, output, jobs } => cli::batch::run(&dir, &post, &output, jobs),
+        Command::Simulate { input, machine, reshape, log, plot, shape } => {
+            cli::simulate::run(&input, &machine, reshape.then_some(&shape), log.as_deref(), plot.as_deref())
+        }
+        Command::Train { machine, log, output, identify_dynamics, plot } => {
+            cli::train::run(&machine, &log, output.as_deref(), identify_dynamics, plot.as_deref())
+        }
+        Command::Check { inputs, block_delete } => cli::check::run(&inputs, block_delete),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(cli::Failed) => ExitCode::from(1),
+    }
+}

@@ -1,0 +1,22 @@
+//! The jobs the binary runs, as library calls: text and profile in, text and figures out.
+//! No file, terminal or clock here: progress is a callback.
+
+pub mod post;
+pub mod simulate;
+pub mod train;
+
+use crate::diag::Diagnostic;
+use crate::interp::{self, Toolpath};
+use crate::syntax;
+
+/// Parse and interpret: the front end shared by every command. The diagnostics of both
+/// stages, in source order within each.
+pub fn front_end(src: &str, options: &interp::Options) -> (Toolpath, Vec<Diagnostic>) {
+    let (program, mut diags) = syntax::parse(src);
+    let (toolpath, more) = interp::interpret(&program, src, options);
+    diags.extend(more);
+    (toolpath, diags)
+}
+
+/// Progress of a long job: `done` out of `total` seconds of motion.
+pub type Progress<'a> = &'a mut dyn FnMut(f64, f64);

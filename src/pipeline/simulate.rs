@@ -1,0 +1,1 @@
+//! `simulate`: run a program through the digital twin of the profile.

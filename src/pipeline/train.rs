@@ -1,0 +1,1 @@
+//! `train`: learn each logged axis's friction from a sensor log.
