@@ -12,6 +12,7 @@ pub mod interp;
 pub mod machine;
 pub mod pipeline;
 pub mod plan;
+pub mod report;
 pub mod reshape;
 pub mod servo;
 pub mod snn;

@@ -12,6 +12,10 @@ use std::path::Path;
 
 use gcode_reshape::diag::{self, Diagnostic};
 use gcode_reshape::machine::{self, Profile};
+use gcode_reshape::pipeline::post::PostOptions;
+use gcode_reshape::reshape::Method;
+
+use crate::{FrictionArg, MethodArg, PostArgs, ShapeArgs};
 
 /// A job failed; its diagnostics have been printed to stderr.
 #[derive(Debug)]
@@ -82,4 +86,23 @@ pub fn write_atomic(path: &Path, content: &[u8]) -> CmdResult {
         let _ = std::fs::remove_file(&tmp);
         file_error(path, format!("cannot write: {e}"))
     })
+}
+
+/// The library's options for `post` from the command line (shared by `post` and `batch`, so
+/// that a batch job writes the same bytes as a single run).
+pub fn post_options(args: &PostArgs) -> PostOptions {
+    PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape) }
+}
+
+/// The reshaping options alone (`simulate --reshape` takes these too).
+pub fn shape_options(shape: &ShapeArgs) -> PostOptions {
+    PostOptions {
+        no_reshape: false,
+        method: match shape.method {
+            MethodArg::Exact => Method::Exact,
+            MethodArg::Paper => Method::Paper,
+        },
+        friction_none: shape.friction == Some(FrictionArg::None),
+        interp: gcode_reshape::interp::Options { block_delete: shape.block_delete },
+    }
 }

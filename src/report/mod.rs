@@ -1,0 +1,340 @@
+//! The job report of `post --report`: per axis, the tracking error the digital twin predicts
+//! before and after reshaping, the largest deviation of the reshaped command from the
+//! programmed path, and the command's peak velocity and acceleration against the axis limits.
+//! Figures are values; `json` and `svg` render them as text (no I/O here).
+
+mod svg;
+
+pub use svg::svg;
+
+use serde::Serialize;
+
+use crate::machine::Profile;
+use crate::plan::Trajectory;
+use crate::servo::{self, Friction};
+use crate::{AXES, AXIS_NAMES};
+
+/// One planned and reshaped section, as the report needs it.
+pub struct SectionRun<'a> {
+    pub trajectory: &'a Trajectory,
+    /// The command samples written for the section (at least as long as the trajectory).
+    pub command: &'a [[f64; AXES]],
+    /// Source line of each move of the section.
+    pub move_lines: Vec<u32>,
+}
+
+/// Where a figure happens: program time (s, sections back to back) and the block's line.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct At {
+    pub t_s: f64,
+    pub line: u32,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ErrorStats {
+    pub max_um: f64,
+    pub rms_um: f64,
+    pub at: At,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct AxisReport {
+    pub axis: String,
+    /// Tracking error of the twin run with the planned trajectory itself (no reshaping).
+    pub before: Option<ErrorStats>,
+    /// Tracking error of the twin run with the written command.
+    pub after: Option<ErrorStats>,
+    /// Largest |X - x| of the written command from the programmed trajectory.
+    pub deviation_max_um: f64,
+    pub deviation_at: At,
+    pub command_vel_peak_mm_s: f64,
+    pub vel_max_mm_s: f64,
+    pub command_acc_peak_mm_s2: f64,
+    pub acc_max_mm_s2: f64,
+    /// The command asks for more than the axis limits: a controller enforcing its own
+    /// limits would clip it and the compensation would be lost there.
+    pub exceeds_limits: bool,
+}
+
+/// Time series for the plots, at most `SERIES_POINTS` points each, peaks kept.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Series {
+    pub axis: String,
+    pub t_s: Vec<f64>,
+    pub before_um: Vec<f64>,
+    pub after_um: Vec<f64>,
+}
+
+/// The programmed path and the command around the largest deviation, in the plane of the two
+/// axes that move most there (the paper's Fig. 11-14).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct CornerView {
+    pub axes: [String; 2],
+    pub at: At,
+    pub path_mm: Vec<[f64; 2]>,
+    pub command_mm: Vec<[f64; 2]>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Report {
+    pub machine: String,
+    pub sections: usize,
+    pub cycle_time_s: f64,
+    pub axes: Vec<AxisReport>,
+    pub series: Vec<Series>,
+    pub corner: Option<CornerView>,
+}
+
+const SERIES_POINTS: usize = 4000;
+/// Half-width of the corner view, in samples.
+const CORNER_HALF_WINDOW: usize = 60;
+
+struct Acc {
+    max: f64,
+    at: At,
+    sum_sq: f64,
+    n: usize,
+}
+
+impl Acc {
+    fn new() -> Self {
+        Acc { max: 0.0, at: At::default(), sum_sq: 0.0, n: 0 }
+    }
+    fn add(&mut self, v: f64, at: At) {
+        if v.abs() > self.max {
+            self.max = v.abs();
+            self.at = at;
+        }
+        self.sum_sq += v * v;
+        self.n += 1;
+    }
+    fn stats(&self) -> ErrorStats {
+        let rms = if self.n == 0 { 0.0 } else { (self.sum_sq / self.n as f64).sqrt() };
+        ErrorStats { max_um: round3(self.max * 1e3), rms_um: round3(rms * 1e3), at: self.at }
+    }
+}
+
+fn round3(v: f64) -> f64 {
+    (v * 1e3).round() / 1e3
+}
+
+fn round_at(at: At) -> At {
+    At { t_s: (at.t_s * 1e4).round() / 1e4, line: at.line }
+}
+
+/// Computes the report. The twin runs where the profile has a `plant` for the axis.
+pub fn build(profile: &Profile, sections: &[SectionRun]) -> Report {
+    let dt = profile.period_s();
+    let moved: [bool; AXES] =
+        std::array::from_fn(|a| sections.iter().any(|s| s.trajectory.moved_axes()[a]));
+    let mut report = Report {
+        machine: profile.name.clone(),
+        sections: sections.len(),
+        cycle_time_s: 0.0,
+        ..Report::default()
+    };
+    report.cycle_time_s = round3(sections.iter().map(|s| section_samples(s).saturating_sub(1) as f64 * dt).sum());
+    let mut best_corner: Option<(f64, usize, usize)> = None; // (deviation, section, sample)
+    for (a, ax) in profile.axes.iter().enumerate() {
+        let (true, Some(ax)) = (moved[a], ax) else { continue };
+        let plant = ax.plant.map(|p| p.stribeck);
+        let (mut before, mut after, mut dev) = (Acc::new(), Acc::new(), Acc::new());
+        let (mut vel_peak, mut acc_peak) = (0.0f64, 0.0f64);
+        let mut series = Series { axis: AXIS_NAMES[a].to_ascii_lowercase().to_string(), ..Series::default() };
+        let mut t0 = 0.0;
+        for (si, s) in sections.iter().enumerate() {
+            let n = section_samples(s);
+            let desired: Vec<f64> = (0..n).map(|k| sample(&s.trajectory.points, k)[a]).collect();
+            let command: Vec<f64> = (0..n).map(|k| sample(s.command, k)[a]).collect();
+            let at = |k: usize| {
+                let m = s.trajectory.move_of_sample(k.min(s.trajectory.points.len().saturating_sub(1)));
+                At { t_s: t0 + k as f64 * dt, line: s.move_lines.get(m).copied().unwrap_or(0) }
+            };
+            if let Some(f) = plant.as_ref() {
+                let f: &dyn Friction = f;
+                let run_before = servo::run(&ax.model, f, &desired, dt, servo::DEFAULT_SUBSTEPS);
+                let run_after = servo::run(&ax.model, f, &command, dt, servo::DEFAULT_SUBSTEPS);
+                let mut eb = Vec::with_capacity(n);
+                let mut ea = Vec::with_capacity(n);
+                for k in 0..n {
+                    let (b, e) = (desired[k] - run_before.pos[k], desired[k] - run_after.pos[k]);
+                    before.add(b, at(k));
+                    after.add(e, at(k));
+                    eb.push(b * 1e3);
+                    ea.push(e * 1e3);
+                }
+                push_series(&mut series, t0, dt, &eb, &ea);
+            }
+            for k in 0..n {
+                let d = command[k] - desired[k];
+                if best_corner.is_none_or(|(bd, _, _)| d.abs() > bd) {
+                    best_corner = Some((d.abs(), si, k));
+                }
+                dev.add(d, at(k));
+                if k >= 1 {
+                    vel_peak = vel_peak.max(((command[k] - command[k - 1]) / dt).abs());
+                }
+                if k >= 2 {
+                    acc_peak = acc_peak.max(((command[k] - 2.0 * command[k - 1] + command[k - 2]) / (dt * dt)).abs());
+                }
+            }
+            t0 += n.saturating_sub(1) as f64 * dt;
+        }
+        let exceeds = vel_peak > ax.vel_max_mm_s * 1.001 || acc_peak > ax.acc_max_mm_s2 * 1.001;
+        report.axes.push(AxisReport {
+            axis: series.axis.clone(),
+            before: plant.map(|_| round_stats(before.stats())),
+            after: plant.map(|_| round_stats(after.stats())),
+            deviation_max_um: dev.stats().max_um,
+            deviation_at: round_at(dev.stats().at),
+            command_vel_peak_mm_s: round3(vel_peak),
+            vel_max_mm_s: ax.vel_max_mm_s,
+            command_acc_peak_mm_s2: round3(acc_peak),
+            acc_max_mm_s2: ax.acc_max_mm_s2,
+            exceeds_limits: exceeds,
+        });
+        if plant.is_some() {
+            report.series.push(decimate(series));
+        }
+    }
+    report.corner = best_corner.map(|(_, si, k)| corner_view(&sections[si], si, k, sections, dt));
+    report
+}
+
+fn round_stats(s: ErrorStats) -> ErrorStats {
+    ErrorStats { at: round_at(s.at), ..s }
+}
+
+/// Sample `k`, or the last one past the end.
+fn sample(points: &[[f64; AXES]], k: usize) -> [f64; AXES] {
+    points.get(k).or(points.last()).copied().unwrap_or([0.0; AXES])
+}
+
+fn push_series(series: &mut Series, t0: f64, dt: f64, before: &[f64], after: &[f64]) {
+    for k in 0..before.len() {
+        series.t_s.push(t0 + k as f64 * dt);
+        series.before_um.push(before[k]);
+        series.after_um.push(after[k]);
+    }
+}
+
+/// Keeps at most SERIES_POINTS points: in each bucket, the sample with the largest |before|
+/// and the one with the largest |after| (so the peaks survive).
+fn decimate(s: Series) -> Series {
+    let n = s.t_s.len();
+    let keep = |v: &[f64], i: usize| (v[i] * 1e3).round() / 1e3;
+    if n <= SERIES_POINTS {
+        let idx: Vec<usize> = (0..n).collect();
+        return pick(&s, &idx, keep);
+    }
+    let buckets = SERIES_POINTS / 2;
+    let mut idx = Vec::with_capacity(SERIES_POINTS);
+    for b in 0..buckets {
+        let (lo, hi) = (b * n / buckets, ((b + 1) * n / buckets).max(b * n / buckets + 1));
+        let arg = |v: &[f64]| (lo..hi).max_by(|&i, &j| v[i].abs().total_cmp(&v[j].abs())).unwrap_or(lo);
+        let (i, j) = (arg(&s.before_um), arg(&s.after_um));
+        idx.push(i.min(j));
+        if i != j {
+            idx.push(i.max(j));
+        }
+    }
+    pick(&s, &idx, keep)
+}
+
+fn pick(s: &Series, idx: &[usize], keep: impl Fn(&[f64], usize) -> f64) -> Series {
+    Series {
+        axis: s.axis.clone(),
+        t_s: idx.iter().map(|&i| (s.t_s[i] * 1e4).round() / 1e4).collect(),
+        before_um: idx.iter().map(|&i| keep(&s.before_um, i)).collect(),
+        after_um: idx.iter().map(|&i| keep(&s.after_um, i)).collect(),
+    }
+}
+
+/// Samples of a section as written: the command with its tail, or the trajectory.
+fn section_samples(s: &SectionRun) -> usize {
+    s.command.len().max(s.trajectory.points.len())
+}
+
+fn corner_view(s: &SectionRun, si: usize, k: usize, sections: &[SectionRun], dt: f64) -> CornerView {
+    let n = section_samples(s);
+    let (lo, hi) = (k.saturating_sub(CORNER_HALF_WINDOW), (k + CORNER_HALF_WINDOW + 1).min(n));
+    // The two axes that move most in the window.
+    let mut span: Vec<(f64, usize)> = (0..AXES)
+        .map(|a| {
+            let vals = (lo..hi).map(|i| sample(&s.trajectory.points, i)[a]);
+            let (mn, mx) = vals.fold((f64::MAX, f64::MIN), |(mn, mx), v| (mn.min(v), mx.max(v)));
+            (mx - mn, a)
+        })
+        .collect();
+    span.sort_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)));
+    let (mut a0, mut a1) = (span[0].1, span[1].1);
+    if a0 > a1 {
+        std::mem::swap(&mut a0, &mut a1);
+    }
+    let r4 = |v: f64| (v * 1e4).round() / 1e4;
+    let t0: f64 = sections[..si].iter().map(|x| section_samples(x).saturating_sub(1) as f64 * dt).sum();
+    let m = s.trajectory.move_of_sample(k.min(s.trajectory.points.len().saturating_sub(1)));
+    CornerView {
+        axes: [AXIS_NAMES[a0].to_ascii_lowercase().to_string(), AXIS_NAMES[a1].to_ascii_lowercase().to_string()],
+        at: round_at(At { t_s: t0 + k as f64 * dt, line: s.move_lines.get(m).copied().unwrap_or(0) }),
+        path_mm: (lo..hi).map(|i| sample(&s.trajectory.points, i)).map(|p| [r4(p[a0]), r4(p[a1])]).collect(),
+        command_mm: (lo..hi).map(|i| sample(s.command, i)).map(|p| [r4(p[a0]), r4(p[a1])]).collect(),
+    }
+}
+
+/// The report as pretty JSON (fixed rounding: same bytes every run).
+pub fn json(report: &Report) -> String {
+    let mut s = serde_json::to_string_pretty(report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    s.push('\n');
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn profile() -> Profile {
+        crate::machine::load(include_str!("../../machines/paper-test1.toml")).expect("shipped profile")
+    }
+
+    /// A smooth x move of 10 mm and back, 1 ms samples, from rest to rest.
+    fn trajectory() -> Trajectory {
+        let n = 2001;
+        let points = (0..n)
+            .map(|k| {
+                let s = k as f64 / (n - 1) as f64;
+                [10.0 * (1.0 - (2.0 * std::f64::consts::PI * s).cos()) / 2.0, 0.0, 0.0]
+            })
+            .collect();
+        Trajectory { period_s: 1e-3, points, move_end_sample: vec![n - 1] }
+    }
+
+    #[test]
+    fn unshaped_command_has_no_deviation_and_lags() {
+        let t = trajectory();
+        let r = build(&profile(), &[SectionRun { trajectory: &t, command: &t.points, move_lines: vec![7] }]);
+        assert_eq!(r.axes.len(), 1);
+        let x = &r.axes[0];
+        assert_eq!(x.axis, "x");
+        assert_eq!(x.deviation_max_um, 0.0);
+        let (b, a) = (x.before.unwrap(), x.after.unwrap());
+        assert_eq!(b, a, "same command, same response");
+        assert!(b.max_um > 10.0, "a PID axis with friction lags: {b:?}");
+        assert_eq!(b.at.line, 7);
+        assert!((r.cycle_time_s - 2.0).abs() < 1e-9);
+        assert!(!x.exceeds_limits);
+    }
+
+    #[test]
+    fn json_and_svg_are_deterministic_and_labelled() {
+        let t = trajectory();
+        let run = || build(&profile(), &[SectionRun { trajectory: &t, command: &t.points, move_lines: vec![3] }]);
+        let (r1, r2) = (run(), run());
+        assert_eq!(json(&r1), json(&r2));
+        let s = svg(&r1);
+        assert!(s.starts_with("<svg"), "{}", &s[..s.len().min(200)]);
+        for label in ["time (s)", "tracking error (um)", "before", "after", "programmed path"] {
+            assert!(s.contains(label), "svg lacks {label}");
+        }
+    }
+}
