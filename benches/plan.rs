@@ -1,9 +1,81 @@
-//! Benchmark of the plan stage (criterion).
+//! Benchmark of the plan stage (criterion): planning and sampling throughput in samples/s on
+//! the butterfly (one NURBS, exact stop at its ends) and on a dense CAM raster of 0.1 mm G1
+//! steps over a wavy surface with corner blending (0.01 mm).
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use gcode_reshape::AXES;
+use gcode_reshape::diag::Span;
+use gcode_reshape::geometry::{Curve, Line, Vec3};
+use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
+use gcode_reshape::plan::{Limits, plan_section};
+
+#[path = "../tests/planner/butterfly.rs"]
+mod butterfly;
+
+fn limits(corner_tolerance_mm: f64) -> Limits {
+    Limits {
+        period_s: 1e-3,
+        feed_max_mm_s: 150.0,
+        chord_error_mm: 0.001,
+        corner_tolerance_mm,
+        vel_max_mm_s: [150.0; AXES],
+        acc_max_mm_s2: [3000.0; AXES],
+        jerk_max_mm_s3: [None; AXES],
+    }
+}
+
+fn section(moves: Vec<Move>) -> Section {
+    Section {
+        start: moves[0].curve.start_point(),
+        moves,
+        inline: Vec::new(),
+        output: OutputMode { inch: false, incremental: false, inverse_time: false, feed: None },
+    }
+}
+
+fn raster() -> Section {
+    let mut pts = Vec::new();
+    for r in 0..20 {
+        let y = r as f64 * 0.5;
+        for i in 0..=500 {
+            let i = if r % 2 == 0 { i } else { 500 - i };
+            let x = i as f64 * 0.1;
+            pts.push(Vec3::new(x, y, 0.5 * (x * 0.3).sin() * (y * 0.2).cos()));
+        }
+    }
+    let moves = pts
+        .windows(2)
+        .map(|w| Move {
+            curve: Curve::Line(Line { p0: w[0], p1: w[1] }),
+            feed: Feed::Rate { mm_s: 150.0 },
+            line: 1,
+            span: Span::default(),
+        })
+        .collect();
+    section(moves)
+}
 
 fn bench(c: &mut Criterion) {
-    c.bench_function("plan/placeholder", |b| b.iter(|| 1 + 1));
+    let cases = [
+        (
+            "plan/butterfly",
+            section(vec![Move {
+                curve: Curve::Nurbs(butterfly::nurbs()),
+                feed: Feed::Rate { mm_s: 150.0 },
+                line: 1,
+                span: Span::default(),
+            }]),
+            limits(0.0),
+        ),
+        ("plan/raster-0.1mm-blended", raster(), limits(0.01)),
+    ];
+    for (name, s, l) in &cases {
+        let n = plan_section(s, l).expect("plans").points.len();
+        let mut g = c.benchmark_group(*name);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_function("samples", |b| b.iter(|| plan_section(std::hint::black_box(s), l).unwrap()));
+        g.finish();
+    }
 }
 
 criterion_group!(benches, bench);

@@ -131,7 +131,7 @@ fn main() -> ExitCode {
         Command::Post { input, post, output } => cli::post::run(&input, &post, output.as_deref()),
         Command::Batch { dir, post, output, jobs } => cli::batch::run(&dir, &post, &output, jobs),
         Command::Simulate { input, machine, reshape, log, plot, shape } => {
-            cli::simulate::run(&input, &machine, reshape.then_some(&shape), log.as_deref(), plot.as_deref())
+            cli::simulate::run(&input, &machine, &shape, reshape, log.as_deref(), plot.as_deref())
         }
         Command::Train { machine, log, output, identify_dynamics, plot } => {
             cli::train::run(&machine, &log, output.as_deref(), identify_dynamics, plot.as_deref())

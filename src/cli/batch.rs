@@ -91,7 +91,14 @@ pub fn run(dir: &Path, args: &PostArgs, output: &Path, jobs: Option<usize>) -> C
 }
 
 /// Posts one program; writes its output whole or not at all.
-fn run_job(dir: &Path, output: &Path, rel: &Path, profile: &Profile, options: &PostOptions, bar: &ProgressBar) -> JobReport {
+fn run_job(
+    dir: &Path,
+    output: &Path,
+    rel: &Path,
+    profile: &Profile,
+    options: &PostOptions,
+    bar: &ProgressBar,
+) -> JobReport {
     let input = dir.join(rel);
     let name = input.display().to_string();
     let fail = |diagnostics: String| JobReport { rel: rel.to_path_buf(), diagnostics, ok: false };
@@ -111,7 +118,11 @@ fn run_job(dir: &Path, output: &Path, rel: &Path, profile: &Profile, options: &P
                 .map_or(Ok(()), std::fs::create_dir_all)
                 .map_err(|e| file_error(&target, format!("cannot create the folder: {e}")))
                 .and_then(|_| write_atomic(&target, out.text.as_bytes()));
-            JobReport { rel: rel.to_path_buf(), diagnostics: render_all(&name, &src, &out.warnings), ok: written.is_ok() }
+            JobReport {
+                rel: rel.to_path_buf(),
+                diagnostics: render_all(&name, &src, &out.warnings),
+                ok: written.is_ok(),
+            }
         }
         Err(diags) => fail(render_all(&name, &src, &diags)),
     }

@@ -7,13 +7,15 @@ pub mod post;
 pub mod simulate;
 pub mod train;
 
-use std::io::Write as _;
+use std::io::{IsTerminal as _, Write as _};
 use std::path::Path;
+use std::time::Duration;
 
 use gcode_reshape::diag::{self, Diagnostic};
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::{FrictionArg, MethodArg, PostArgs, ShapeArgs};
 
@@ -104,5 +106,42 @@ pub fn shape_options(shape: &ShapeArgs) -> PostOptions {
         },
         friction_none: shape.friction == Some(FrictionArg::None),
         interp: gcode_reshape::interp::Options { block_delete: shape.block_delete },
+    }
+}
+
+/// A progress bar by motion time for one long job: drawn on stderr only when it is a terminal
+/// and only once the job has taken more than a second, so short jobs print nothing.
+pub struct MotionProgress {
+    bar: ProgressBar,
+    terminal: bool,
+    shown: bool,
+}
+
+impl MotionProgress {
+    pub fn new(prefix: &'static str) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>8} [{bar:30}] {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(prefix);
+        MotionProgress { bar, terminal: std::io::stderr().is_terminal(), shown: false }
+    }
+
+    /// The library's progress callback: `done` of `total` seconds of motion.
+    pub fn update(&mut self, done: f64, total: f64) {
+        if self.terminal && !self.shown && self.bar.elapsed() > Duration::from_secs(1) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        if total > 0.0 {
+            self.bar.set_position((1000.0 * done / total) as u64);
+            self.bar.set_message(format!("{done:.1} / {total:.1} s of motion"));
+        }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
     }
 }

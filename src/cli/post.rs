@@ -1,12 +1,43 @@
-//! `gcode-reshape post`.
+//! `gcode-reshape post IN --machine M [-o OUT] [--no-reshape] [--report R.svg|R.json] ...`.
 
 use std::path::Path;
 
-use super::{CmdResult, Failed};
+use gcode_reshape::pipeline::post::{PostOutput, post};
+use gcode_reshape::report;
+
+use super::{
+    CmdResult, Failed, MotionProgress, file_error, load_profile, post_options, print_diags, read_text, write_output,
+};
 use crate::PostArgs;
 
 pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
-    let _ = (input, args, output);
-    eprintln!("error: `post` is not built yet");
-    Err(Failed)
+    let (_, profile) = load_profile(&args.machine)?;
+    let src = read_text(input)?;
+    let report_kind = match &args.report {
+        None => None,
+        Some(r) => match r.extension().and_then(|e| e.to_str()) {
+            Some("json") => Some(false),
+            Some("svg") => Some(true),
+            _ => return Err(file_error(r, "the report must be a .json or .svg file")),
+        },
+    };
+    let options = post_options(args);
+    let mut bar = MotionProgress::new("post");
+    let result = post(&src, &profile, &options, &mut |done, total| bar.update(done, total));
+    bar.finish();
+    let out: PostOutput = match result {
+        Ok(out) => out,
+        Err(diags) => {
+            print_diags(input, &src, &diags);
+            return Err(Failed);
+        }
+    };
+    print_diags(input, &src, &out.warnings);
+    write_output(output, out.text.as_bytes())?;
+    if let (Some(path), Some(svg)) = (&args.report, report_kind) {
+        let r = out.report(&profile);
+        let text = if svg { report::svg(&r) } else { report::json(&r) };
+        write_output(Some(path), text.as_bytes())?;
+    }
+    Ok(())
 }

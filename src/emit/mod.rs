@@ -1,2 +1,170 @@
 //! The dense writer (SPEC.md "The dense output"): passthrough blocks verbatim and in order,
 //! each motion section as `G93`, one `G1` per period, then `G94` and the feed in force.
+//!
+//! Every block of a section writes every axis the section moves, at the profile's decimals,
+//! with `F` = 60000 / period_ms (G93 needs F on every block). Increments (G91) are differences
+//! of the rounded absolute positions, so rounding never drifts. Numbers are written as fixed
+//! point from their rounded integer: no allocation per number, no `-0.0000`, the same bytes on
+//! every run.
+
+mod number;
+
+use crate::interp::{Item, Section, Toolpath};
+use crate::{AXES, AXIS_NAMES};
+
+pub use number::{push_fixed, push_shortest};
+
+/// The samples to write for one section: the command (possibly longer than the trajectory,
+/// with a tail at rest) and where each move ends in it (for the inline passthrough blocks).
+#[derive(Clone, Copy, Debug)]
+pub struct Dense<'a> {
+    pub command: &'a [[f64; AXES]],
+    pub move_end_sample: &'a [usize],
+}
+
+/// How numbers are written.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Format {
+    /// The machine profile's name, for the header.
+    pub machine: String,
+    pub period_ms: f64,
+    pub decimals: u32,
+}
+
+/// The header comment naming the tool and the profile.
+pub fn header(machine: &str) -> String {
+    format!("(gcode-reshape {}, machine {machine})\n", env!("CARGO_PKG_VERSION"))
+}
+
+/// The whole dense program: `sections` holds one entry per `Item::Section`, in order.
+pub fn program(toolpath: &Toolpath, sections: &[Dense], format: &Format) -> String {
+    let samples: usize = sections.iter().map(|d| d.command.len()).sum();
+    let mut out = String::with_capacity(64 * samples + 64 * toolpath.items.len() + 64);
+    out.push_str(&header(&format.machine));
+    let mut next = sections.iter();
+    for item in &toolpath.items {
+        match item {
+            Item::Pass(p) => {
+                out.push_str(&p.text);
+                out.push('\n');
+            }
+            Item::Section(s) => {
+                let dense = next.next().expect("one Dense per section");
+                section(&mut out, s, dense, format);
+            }
+        }
+    }
+    out
+}
+
+/// Writes one section.
+pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
+    let cmd = dense.command;
+    let mut moved = [false; AXES];
+    if let Some(first) = cmd.first() {
+        for p in cmd {
+            for a in 0..AXES {
+                moved[a] |= p[a] != first[a];
+            }
+        }
+    }
+    let mut inline = s.inline.iter().peekable();
+    let mut flush_inline = |out: &mut String, k: usize| {
+        while let Some(p) = inline.next_if(|p| dense.move_end_sample.get(p.after_move).is_none_or(|&e| e <= k)) {
+            out.push_str(&p.pass.text);
+            out.push('\n');
+        }
+    };
+    if cmd.len() < 2 || !moved.iter().any(|&m| m) {
+        flush_inline(out, usize::MAX);
+        return;
+    }
+    let mut feed = String::new();
+    push_shortest(&mut feed, 60000.0 / format.period_ms);
+    let scale = if s.output.inch { 1.0 / 25.4 } else { 1.0 };
+    let d = format.decimals;
+    let pow = 10f64.powi(d as i32);
+    let units = |x: f64| (x * scale * pow).round();
+    let start = [s.start.x, s.start.y, s.start.z];
+    let mut prev: [f64; AXES] = std::array::from_fn(|a| units(start[a]));
+    out.push_str("G93\n");
+    flush_inline(out, 0);
+    for (k, p) in cmd.iter().enumerate().skip(1) {
+        out.push_str("G1");
+        for a in 0..AXES {
+            if !moved[a] {
+                continue;
+            }
+            out.push(' ');
+            out.push(AXIS_NAMES[a]);
+            let n = units(p[a]);
+            let v = if s.output.incremental { n - prev[a] } else { n };
+            push_fixed(out, v, d);
+            prev[a] = n;
+        }
+        out.push_str(" F");
+        out.push_str(&feed);
+        out.push('\n');
+        flush_inline(out, k);
+    }
+    flush_inline(out, usize::MAX);
+    if !s.output.inverse_time {
+        out.push_str("G94\n");
+        if let Some(f) = s.output.feed {
+            out.push('F');
+            push_shortest(out, f);
+            out.push('\n');
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Vec3;
+    use crate::interp::{InlinePass, OutputMode, Pass};
+
+    fn pass(text: &str) -> Pass {
+        Pass { text: text.into(), line: 1 }
+    }
+
+    fn check(output: OutputMode, cmd: &[[f64; AXES]], ends: &[usize], expected: &str) {
+        let s = Section {
+            start: Vec3::new(cmd[0][0], cmd[0][1], cmd[0][2]),
+            moves: Vec::new(),
+            inline: vec![InlinePass { after_move: 0, pass: pass("(after move 0)") }],
+            output,
+        };
+        let tp = Toolpath { items: vec![Item::Pass(pass("G0 X0")), Item::Section(s), Item::Pass(pass("M30"))] };
+        let f = Format { machine: "m".into(), period_ms: 1.0, decimals: 4 };
+        let got = program(&tp, &[Dense { command: cmd, move_end_sample: ends }], &f);
+        let want = format!("(gcode-reshape {}, machine m)\nG0 X0\n{expected}M30\n", env!("CARGO_PKG_VERSION"));
+        assert_eq!(got, want);
+    }
+
+    const MM: OutputMode = OutputMode { inch: false, incremental: false, inverse_time: false, feed: Some(9000.0) };
+
+    #[test]
+    fn absolute_mm() {
+        let cmd = [[0.0, 1.0, 5.0], [0.00004, 1.0, 5.0], [-0.00006, 1.5, 5.0], [-0.00004, 2.0, 5.0]];
+        check(
+            MM,
+            &cmd,
+            &[2, 3],
+            "G93\nG1 X0.0000 Y1.0000 F60000\nG1 X-0.0001 Y1.5000 F60000\n(after move 0)\nG1 X0.0000 Y2.0000 F60000\nG94\nF9000\n",
+        );
+    }
+
+    #[test]
+    fn incremental_inch_inverse_time() {
+        let out = OutputMode { inch: true, incremental: true, inverse_time: true, feed: Some(10.0) };
+        // 0.0254 mm steps are 0.001 in; the increments sum to the rounded end exactly.
+        let cmd = [[0.0, 0.0, 0.0], [0.0254, 0.0, 0.0], [0.0508, 0.0, 0.0], [0.127, 0.0, 0.0]];
+        check(out, &cmd, &[0, 3], "G93\n(after move 0)\nG1 X0.0010 F60000\nG1 X0.0010 F60000\nG1 X0.0030 F60000\n");
+    }
+
+    #[test]
+    fn a_section_without_motion_writes_only_its_passes() {
+        check(MM, &[[1.0, 2.0, 3.0]], &[0], "(after move 0)\n");
+    }
+}

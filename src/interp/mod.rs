@@ -2,6 +2,12 @@
 //! turns blocks into motion sections of curves and passthrough blocks kept with their exact
 //! source text, in order. All coordinates are absolute program coordinates in mm.
 
+mod arc;
+mod spline;
+mod state;
+
+pub use arc::fmt_g4;
+
 use crate::diag::{Diagnostic, Span};
 use crate::geometry::{Curve, Vec3};
 use crate::syntax::Program;
@@ -83,6 +89,129 @@ pub struct OutputMode {
 
 /// Interprets a parsed program. Never panics; errors are reported with the block's span.
 pub fn interpret(program: &Program, src: &str, options: &Options) -> (Toolpath, Vec<Diagnostic>) {
-    let _ = (program, src, options);
-    (Toolpath::default(), vec![Diagnostic::error(Span::default(), "interpreter not built yet")])
+    state::Interp::new(src, options).run(program)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diag::render_all;
+    use crate::geometry::Curve;
+
+    fn run(src: &str) -> (Toolpath, Vec<Diagnostic>) {
+        let (p, mut d) = crate::syntax::parse(src);
+        let (t, more) = interpret(&p, src, &Options::default());
+        d.extend(more);
+        (t, d)
+    }
+
+    /// The toolpath as one line per item: `P text` for a pass, `S start -> end (n moves, inline)`.
+    fn check(src: &str, expected: &str) {
+        let (t, d) = run(src);
+        let errors = render_all("t", src, &d);
+        let mut out = String::new();
+        for item in &t.items {
+            match item {
+                Item::Pass(p) => out.push_str(&format!("P{} {}\n", p.line, p.text)),
+                Item::Section(s) => {
+                    let end = s.moves.last().map(|m| m.curve.end_point()).unwrap_or(s.start);
+                    out.push_str(&format!(
+                        "S ({},{},{}) -> ({},{},{}) moves={} inline={:?} inch={} inc={} g93={} f={:?}\n",
+                        s.start.x,
+                        s.start.y,
+                        s.start.z,
+                        end.x,
+                        end.y,
+                        end.z,
+                        s.moves.len(),
+                        s.inline.iter().map(|i| (i.after_move, i.pass.text.as_str())).collect::<Vec<_>>(),
+                        s.output.inch,
+                        s.output.incremental,
+                        s.output.inverse_time,
+                        s.output.feed
+                    ));
+                }
+            }
+        }
+        out.push_str(&errors);
+        assert_eq!(out.trim_end(), expected.trim_end(), "\n{src}");
+    }
+
+    #[test]
+    fn sections_and_passes() {
+        check(
+            "G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600 (cut)\n(mid)\nF300\nY10\nM8\nG1 X0 M30\n%\n",
+            "P1 G21 G90\nP2 G0 X0 Y0 Z0\nS (0,0,0) -> (10,10,0) moves=2 inline=[(0, \"   (cut)\"), (0, \"(mid)\"), (0, \"F300\")] inch=false inc=false g93=false f=Some(300.0)\nP7 M8\nS (10,10,0) -> (0,10,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(300.0)\nP8   M30\nP9 %",
+        );
+    }
+
+    #[test]
+    fn units_and_modes() {
+        check(
+            "G20 G0 X0 Y0 Z0\nG91 G1 X1 F10\nX1\nG90\nG93 G1 X0 F2\n",
+            "P1 G20 G0 X0 Y0 Z0\nP2 G91   \nS (0,0,0) -> (50.8,0,0) moves=2 inline=[] inch=true inc=true g93=false f=Some(10.0)\nP4 G90\nP5 G93   \nS (50.8,0,0) -> (0,0,0) moves=1 inline=[] inch=true inc=false g93=true f=Some(2.0)\nt:5:1: warning: the program has neither M2/M30 nor a closing '%'\n  = hint: it is read to the end of the file; add M30 to make the end explicit",
+        );
+    }
+
+    #[test]
+    fn errors() {
+        check(
+            "G0 X0 Y0\nG1 X1\nG2 X1 F100\nG0 X0 Y0\nG1 X1 A5 F100\nG61 R1\nM2\n",
+            "P1 G0 X0 Y0\nP4 G0 X0 Y0\nP7 M2\n\
+             t:2:1: error: Cannot do G1 with zero feed rate\n  = hint: set the feed with an F word before the first feed move\n\
+             t:3:1: error: R, I, J and K words all missing for arc\n  = hint: give the centre with I J or the radius with R\n\
+             t:5:7: error: rotary axis word A5 in a feed move: rotary axes are not supported yet\n  = hint: rotary words pass through only in G0 and other blocks that do not cut\n\
+             t:6:5: error: R word with no G code that uses it",
+        );
+    }
+
+    #[test]
+    fn arcs_and_splines() {
+        let (t, d) = run("G0 X0 Y0 Z0\nG3 X0 Y0 I5 Z-2 P2 F100\nG5 X10 Y0 I2 J2 P-2 Q2\nG5.1 X20 Y0 I5 J5\nM2\n");
+        assert!(!crate::diag::has_errors(&d), "{d:?}");
+        let Item::Section(s) = &t.items[1] else { panic!("{:?}", t.items) };
+        assert_eq!(s.moves.len(), 3);
+        let Curve::Arc(a) = &s.moves[0].curve else { panic!() };
+        assert!((a.sweep - 4.0 * std::f64::consts::PI).abs() < 1e-12);
+        assert_eq!(a.end, Vec3::new(0.0, 0.0, -2.0));
+        let Curve::Nurbs(n) = &s.moves[1].curve else { panic!() };
+        assert_eq!(n.points[1], Vec3::new(2.0, 2.0, -2.0));
+        assert_eq!(n.points[2], Vec3::new(8.0, 2.0, -2.0));
+    }
+
+    #[test]
+    fn nurbs_blocks() {
+        let src = "G0 X0 Y0 Z0\nF100\nG5.2 P1 L3\nX0 Y1 P1\nX2 Y2 P1\nX2 Y0 P1\nX0 Y0 P2\nG5.3\nG6.2 P3 K0 X0 Y0 R1\nX1 Y1 R1 K0\nX2 Y0 R2 K0\nX3 Y1 R1 K1\nK2\nK2\nK2\nM2\n";
+        let (t, d) = run(src);
+        assert!(!crate::diag::has_errors(&d), "{d:?}");
+        let kinds: Vec<_> = t.items.iter().map(|i| matches!(i, Item::Section(_))).collect();
+        let Item::Section(s) = &t.items[2] else { panic!("{kinds:?}") };
+        assert_eq!(s.moves.len(), 2);
+        let Curve::Nurbs(a) = &s.moves[0].curve else { panic!() };
+        assert_eq!((a.degree, a.points.len(), a.knots.len()), (2, 5, 8));
+        assert_eq!(a.weights, vec![1.0, 1.0, 1.0, 1.0, 2.0]);
+        let Curve::Nurbs(b) = &s.moves[1].curve else { panic!() };
+        assert_eq!(b.knots, vec![0.0, 0.0, 0.0, 1.0, 2.0, 2.0, 2.0]);
+        assert_eq!(b.weights, vec![1.0, 1.0, 2.0, 1.0]);
+    }
+
+    #[test]
+    fn known_positions() {
+        let warned = |src: &str| run(src).1.iter().any(|d| d.message.starts_with("feed move from a position"));
+        assert!(warned("G0 X0 Y0 Z0\nG43 H1\nG1 Z-1 F100\nM2\n"));
+        assert!(!warned("G0 X0 Y0 Z0\nG43 H1\nG1 X1 F100\nM2\n"));
+        assert!(!warned("G92 X0 Y0 Z0\nG1 X1 F100\nM2\n"));
+        assert!(warned("G0 X0 Y0 Z0\nG28\nG1 X1 F100\nM2\n"));
+        let (t, d) = run("G0 X0 Y0 Z0 A90\nG1 X1 F100\nM2\n");
+        assert!(!crate::diag::has_errors(&d), "{d:?}");
+        assert_eq!(t.items.len(), 3);
+    }
+
+    #[test]
+    fn feed_across_units() {
+        let (t, _) = run("G20 G0 X0 Y0 Z0\nF10\nG21\nG1 X1\nM2\n");
+        let Some(Item::Section(s)) = t.items.iter().find(|i| matches!(i, Item::Section(_))) else { panic!() };
+        assert_eq!(s.moves[0].feed, Feed::Rate { mm_s: 10.0 * 25.4 / 60.0 });
+        assert_eq!(s.output.feed, Some(254.0));
+    }
 }

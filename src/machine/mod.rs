@@ -6,6 +6,12 @@ use std::collections::BTreeMap;
 use serde::Deserialize;
 use toml::Spanned;
 
+mod check;
+#[cfg(test)]
+mod tests;
+
+use check::{Checker, span_of};
+
 use crate::AXES;
 use crate::diag::{Diagnostic, Span};
 use crate::plan::Limits;
@@ -121,33 +127,6 @@ struct RawPlant {
     encoder_mm: Spanned<f64>,
 }
 
-fn span_of<T>(s: &Spanned<T>) -> Span {
-    let r = s.span();
-    Span::new(r.start, r.end)
-}
-
-/// Collects range errors: `positive` and `non_negative` check a spanned number.
-struct Checker {
-    diags: Vec<Diagnostic>,
-}
-
-impl Checker {
-    fn positive(&mut self, key: &str, v: &Spanned<f64>) -> f64 {
-        let x = *v.get_ref();
-        if !(x > 0.0 && x.is_finite()) {
-            self.diags.push(Diagnostic::error(span_of(v), format!("`{key}` must be a positive number, found {x}")));
-        }
-        x
-    }
-    fn non_negative(&mut self, key: &str, v: &Spanned<f64>) -> f64 {
-        let x = *v.get_ref();
-        if !(x >= 0.0 && x.is_finite()) {
-            self.diags.push(Diagnostic::error(span_of(v), format!("`{key}` must be zero or positive, found {x}")));
-        }
-        x
-    }
-}
-
 fn axis_index(name: &str) -> Option<usize> {
     match name {
         "x" => Some(0),
@@ -166,7 +145,7 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
                 .with_hint("see SPEC.md \"The machine profile\" for the accepted keys"),
         ]
     })?;
-    let mut c = Checker { diags: Vec::new() };
+    let mut c = Checker::new(src);
     let period_ms = c.positive("period_ms", &raw.period_ms);
     let feed_max_mm_s = c.positive("feed_max_mm_s", &raw.feed_max_mm_s);
     let chord_error_mm = c.positive("chord_error_mm", &raw.chord_error_mm);
@@ -174,7 +153,7 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         raw.corner_tolerance_mm.as_ref().map_or(0.0, |v| c.non_negative("corner_tolerance_mm", v));
     let decimals = *raw.decimals.get_ref();
     if !(0..=9).contains(&decimals) {
-        c.diags.push(Diagnostic::error(span_of(&raw.decimals), format!("`decimals` must be 0 to 9, found {decimals}")));
+        c.error_at_key(&raw.decimals, format!("`decimals` must be 0 to 9, found {decimals}"));
     }
     let mut axes: [Option<AxisProfile>; AXES] = Default::default();
     for (name, ax) in raw.axes.get_ref() {
@@ -192,23 +171,11 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
             rg: c.positive("rg", &ax.rg),
             J: c.positive("J", &ax.J),
             B: c.non_negative("B", &ax.B),
-            kp: c.non_negative("kp", &ax.kp),
-            ki: c.non_negative("ki", &ax.ki),
-            kd: c.non_negative("kd", &ax.kd),
+            kp: c.finite("kp", &ax.kp),
+            ki: c.finite("ki", &ax.ki),
+            kd: c.finite("kd", &ax.kd),
         };
-        // The inverse zero dynamics are kd s^2 + kp s + ki: Hurwitz iff all three are > 0
-        // (or kd = 0 and kp, ki > 0 for the first-order case).
-        let (kp, ki, kd) = (model.kp, model.ki, model.kd);
-        let stable = ki > 0.0 && kp > 0.0 && kd >= 0.0;
-        if !stable {
-            c.diags.push(
-                Diagnostic::error(
-                    span_of(&ax.kp),
-                    format!("PID gains kp {kp}, ki {ki}, kd {kd} make the inverse unstable"),
-                )
-                .with_hint("the roots of kd s^2 + kp s + ki must lie in the left half plane: give kp > 0 and ki > 0"),
-            );
-        }
+        c.gains(&model, &ax.kp, &ax.ki, &ax.kd);
         let plant = ax.plant.as_ref().map(|p| Plant {
             stribeck: Stribeck {
                 fc: c.non_negative("fc", &p.fc),
@@ -220,11 +187,8 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         });
         let travel_mm = ax.travel_mm.as_ref().map(|t| {
             let [lo, hi] = *t.get_ref();
-            if !(lo < hi) {
-                c.diags.push(Diagnostic::error(
-                    span_of(t),
-                    format!("`travel_mm` must be [min, max] with min < max, found [{lo}, {hi}]"),
-                ));
+            if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
+                c.error_at_key(t, format!("`travel_mm` must be [min, max] with min < max, found [{lo}, {hi}]"));
             }
             [lo, hi]
         });
@@ -243,6 +207,7 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
             .push(Diagnostic::error(span_of(&raw.axes), "the profile has no axis").with_hint("add an [axes.x] table"));
     }
     if !c.diags.is_empty() {
+        c.diags.sort_by_key(|d| d.span.start);
         return Err(c.diags);
     }
     Ok(Profile {

@@ -1,9 +1,14 @@
 //! `Section` -> `Trajectory`: a feedrate-limited, near time-optimal motion sampled at the
 //! interpolation period, from rest at the section's start to rest at its end.
 
-use crate::AXES;
+mod path;
+mod sample;
+mod topp;
+
 use crate::diag::Diagnostic;
-use crate::interp::Section;
+use crate::geometry::{Curve, Vec3};
+use crate::interp::{Feed, Move, Section};
+use crate::{AXES, AXIS_NAMES};
 
 /// Everything the planner honours, in mm and s.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,8 +58,160 @@ impl Trajectory {
     }
 }
 
-/// Plans and samples one section.
+/// Plans and samples one section: each run of moves under a feed rate by the time-optimal
+/// profile (from rest to rest, stopping at corners it cannot pass), each run under inverse
+/// time with its programmed block durations. Fails (with the block's span) on a move along an
+/// axis without limits or with non-finite coordinates.
 pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Diagnostic> {
-    let _ = (section, limits);
-    Err(Diagnostic::error(crate::diag::Span::default(), "planner not built yet"))
+    for m in &section.moves {
+        check_move(m, limits)?;
+    }
+    let mut traj = Trajectory {
+        period_s: limits.period_s,
+        points: vec![[section.start.x, section.start.y, section.start.z]],
+        move_end_sample: Vec::with_capacity(section.moves.len()),
+    };
+    let mut first = 0;
+    while first < section.moves.len() {
+        let timed = is_timed(&section.moves[first]);
+        let len = section.moves[first..].iter().take_while(|m| is_timed(m) == timed).count();
+        let moves = &section.moves[first..first + len];
+        let last = traj.points[traj.points.len() - 1];
+        let start = Vec3::new(last[0], last[1], last[2]);
+        let run = if timed {
+            let path = path::build(moves, limits, false);
+            sample::sample_timed(&path, moves, limits.period_s, start)
+        } else {
+            let path = path::build(moves, limits, true);
+            let prof = topp::profile(&path.nodes, &limits.acc_max_mm_s2);
+            let end = moves.last().map_or(start, |m| m.curve.end_point());
+            sample::sample_planned(&path, &prof, limits.period_s, start, end)
+        };
+        let offset = traj.points.len() - 1;
+        traj.points.extend_from_slice(&run.points[1..]);
+        traj.move_end_sample.extend(run.move_end.iter().map(|k| k + offset));
+        first += len;
+    }
+    Ok(traj)
+}
+
+fn is_timed(m: &Move) -> bool {
+    matches!(m.feed, Feed::InverseTime { .. })
+}
+
+fn check_move(m: &Move, limits: &Limits) -> Result<(), Diagnostic> {
+    let moved = m.curve.moved_axes();
+    for a in 0..AXES {
+        if moved[a] && !(limits.acc_max_mm_s2[a] > 0.0 && limits.vel_max_mm_s[a] > 0.0) {
+            return Err(Diagnostic::error(
+                m.span,
+                format!("the move goes along {} but the machine has no limits for that axis", AXIS_NAMES[a]),
+            ));
+        }
+    }
+    let finite = match &m.curve {
+        Curve::Line(l) => l.p0.iter().chain(l.p1.iter()).all(|x| x.is_finite()),
+        Curve::Arc(c) => c
+            .start
+            .iter()
+            .chain(c.end.iter())
+            .chain(&c.center)
+            .chain(&[c.r0, c.r1, c.theta0, c.sweep])
+            .all(|x| x.is_finite()),
+        Curve::Nurbs(n) => {
+            if let Err(e) = n.validate() {
+                return Err(Diagnostic::error(m.span, format!("the spline cannot be evaluated: {e}")));
+            }
+            n.points.iter().flat_map(|p| p.iter()).all(|x| x.is_finite())
+        }
+    };
+    if !finite {
+        return Err(Diagnostic::error(m.span, "the move has a point that is not a finite number"));
+    }
+    let ok = match m.feed {
+        Feed::Rate { mm_s } => mm_s > 0.0 && mm_s.is_finite(),
+        Feed::InverseTime { duration_s } => duration_s > 0.0 && duration_s.is_finite(),
+    };
+    if !ok {
+        return Err(Diagnostic::error(m.span, "the move has no positive feed"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Line;
+    use crate::interp::OutputMode;
+
+    fn limits() -> Limits {
+        Limits {
+            period_s: 1e-3,
+            feed_max_mm_s: 150.0,
+            chord_error_mm: 0.001,
+            corner_tolerance_mm: 0.0,
+            vel_max_mm_s: [150.0; AXES],
+            acc_max_mm_s2: [3000.0; AXES],
+            jerk_max_mm_s3: [None; AXES],
+        }
+    }
+
+    fn line(p0: [f64; 3], p1: [f64; 3], feed: Feed) -> Move {
+        let (p0, p1) = (Vec3::from(p0), Vec3::from(p1));
+        Move { curve: Curve::Line(Line { p0, p1 }), feed, line: 1, span: Default::default() }
+    }
+
+    fn plan(moves: Vec<Move>) -> Trajectory {
+        let start = moves[0].curve.start_point();
+        let output = OutputMode { inch: false, incremental: false, inverse_time: false, feed: None };
+        plan_section(&Section { start, moves, inline: Vec::new(), output }, &limits()).unwrap()
+    }
+
+    /// Checks the number of periods and the move ends of a plan.
+    fn check(moves: Vec<Move>, periods: usize, move_ends: &[usize]) {
+        let t = plan(moves);
+        assert_eq!(t.points.len() - 1, periods, "periods");
+        assert_eq!(t.move_end_sample, move_ends);
+    }
+
+    const R150: Feed = Feed::Rate { mm_s: 150.0 };
+
+    #[test]
+    fn a_long_line_is_a_trapezoid() {
+        // L / F + F / A at the planner's margin on A: 0.6667 + 0.0503 s.
+        let t = plan(vec![line([0.0; 3], [100.0, 0.0, 0.0], R150)]);
+        let time = (t.points.len() - 1) as f64 * 1e-3;
+        let ideal = 100.0 / 150.0 + 150.0 / (3000.0 * path::ACC_MARGIN);
+        assert!((time - ideal).abs() < 2e-3, "{time} vs {ideal}");
+        assert_eq!(t.points.last().unwrap(), &[100.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn timed_blocks_that_are_not_whole_periods_are_stretched_evenly() {
+        let g93 = Feed::InverseTime { duration_s: 1.5e-3 };
+        check(vec![line([0.0; 3], [0.1, 0.0, 0.0], g93), line([0.1, 0.0, 0.0], [0.2, 0.0, 0.0], g93)], 3, &[2, 3]);
+    }
+
+    #[test]
+    fn runs_of_both_kinds_follow_each_other() {
+        let g93 = Feed::InverseTime { duration_s: 2e-3 };
+        let t = plan(vec![line([0.0; 3], [1.0, 0.0, 0.0], R150), line([1.0, 0.0, 0.0], [1.0, 0.2, 0.0], g93)]);
+        let n = t.points.len();
+        assert_eq!(t.move_end_sample, vec![n - 3, n - 1]);
+        assert_eq!(t.points[n - 3], [1.0, 0.0, 0.0]);
+        assert_eq!(t.points[n - 2], [1.0, 0.1, 0.0]);
+    }
+
+    #[test]
+    fn a_move_that_goes_nowhere_ends_where_the_one_before_ends() {
+        let p = [1.0, 0.0, 0.0];
+        let t = plan(vec![line([0.0; 3], p, R150), line(p, p, R150), line(p, [1.0, 1.0, 0.0], R150)]);
+        assert_eq!(t.move_end_sample[0], t.move_end_sample[1]);
+        assert_eq!(t.points[t.move_end_sample[0]], p);
+    }
+
+    #[test]
+    fn a_section_without_motion_is_one_sample() {
+        check(vec![line([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], R150)], 0, &[0]);
+    }
 }

@@ -80,6 +80,8 @@ pub struct Report {
     pub machine: String,
     pub sections: usize,
     pub cycle_time_s: f64,
+    /// The command differs from the planned trajectory (false under `--no-reshape`).
+    pub reshaped: bool,
     pub axes: Vec<AxisReport>,
     pub series: Vec<Series>,
     pub corner: Option<CornerView>,
@@ -125,12 +127,12 @@ fn round_at(at: At) -> At {
 /// Computes the report. The twin runs where the profile has a `plant` for the axis.
 pub fn build(profile: &Profile, sections: &[SectionRun]) -> Report {
     let dt = profile.period_s();
-    let moved: [bool; AXES] =
-        std::array::from_fn(|a| sections.iter().any(|s| s.trajectory.moved_axes()[a]));
+    let moved: [bool; AXES] = std::array::from_fn(|a| sections.iter().any(|s| s.trajectory.moved_axes()[a]));
     let mut report = Report {
         machine: profile.name.clone(),
         sections: sections.len(),
         cycle_time_s: 0.0,
+        reshaped: sections.iter().any(|s| s.command != s.trajectory.points.as_slice()),
         ..Report::default()
     };
     report.cycle_time_s = round3(sections.iter().map(|s| section_samples(s).saturating_sub(1) as f64 * dt).sum());
@@ -156,8 +158,8 @@ pub fn build(profile: &Profile, sections: &[SectionRun]) -> Report {
                 let run_after = servo::run(&ax.model, f, &command, dt, servo::DEFAULT_SUBSTEPS);
                 let mut eb = Vec::with_capacity(n);
                 let mut ea = Vec::with_capacity(n);
-                for k in 0..n {
-                    let (b, e) = (desired[k] - run_before.pos[k], desired[k] - run_after.pos[k]);
+                for (k, ((&x, &pb), &pa)) in desired.iter().zip(&run_before.pos).zip(&run_after.pos).enumerate() {
+                    let (b, e) = (x - pb, x - pa);
                     before.add(b, at(k));
                     after.add(e, at(k));
                     eb.push(b * 1e3);
@@ -197,7 +199,8 @@ pub fn build(profile: &Profile, sections: &[SectionRun]) -> Report {
             report.series.push(decimate(series));
         }
     }
-    report.corner = best_corner.map(|(_, si, k)| corner_view(&sections[si], si, k, sections, dt));
+    report.corner =
+        best_corner.filter(|_| report.reshaped).map(|(_, si, k)| corner_view(&sections[si], si, k, sections, dt));
     report
 }
 
@@ -328,8 +331,12 @@ mod tests {
     #[test]
     fn json_and_svg_are_deterministic_and_labelled() {
         let t = trajectory();
-        let run = || build(&profile(), &[SectionRun { trajectory: &t, command: &t.points, move_lines: vec![3] }]);
+        // A command that leads the path by 5 periods stands in for a reshaped one.
+        let lead: Vec<[f64; AXES]> = (0..t.points.len()).map(|k| t.points[(k + 5).min(t.points.len() - 1)]).collect();
+        let run = || build(&profile(), &[SectionRun { trajectory: &t, command: &lead, move_lines: vec![3] }]);
         let (r1, r2) = (run(), run());
+        assert!(r1.reshaped && r1.corner.is_some());
+        assert!(r1.axes[0].deviation_max_um > 1.0);
         assert_eq!(json(&r1), json(&r2));
         let s = svg(&r1);
         assert!(s.starts_with("<svg"), "{}", &s[..s.len().min(200)]);

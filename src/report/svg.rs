@@ -17,7 +17,9 @@ pub fn svg(report: &Report) -> String {
     let result = draw(&mut out, report, rows.max(1));
     match result {
         Ok(()) => out,
-        Err(e) => format!("<svg xmlns=\"http://www.w3.org/2000/svg\"><text x=\"10\" y=\"20\">report: {e}</text></svg>\n"),
+        Err(e) => {
+            format!("<svg xmlns=\"http://www.w3.org/2000/svg\"><text x=\"10\" y=\"20\">report: {e}</text></svg>\n")
+        }
     }
 }
 
@@ -34,8 +36,14 @@ fn draw(out: &mut String, report: &Report, rows: u32) -> DrawResult {
     top.draw_text(&title, &(FONT, 20).into_font().color(&BLACK), (12, 10))?;
     let panels = body.split_evenly((rows as usize, 2));
     for (i, s) in report.series.iter().enumerate() {
-        error_panel(&panels[2 * i], s, true)?;
-        error_panel(&panels[2 * i + 1], s, false)?;
+        if report.reshaped {
+            error_panel(&panels[2 * i], s, true)?;
+            error_panel(&panels[2 * i + 1], s, false)?;
+        } else {
+            // Nothing to compare: the tracking error of the planned trajectory alone.
+            let (left, _) = body.split_evenly((rows as usize, 1))[i].split_horizontally(2 * PANEL_W);
+            error_panel(&left, s, true)?;
+        }
     }
     if let Some(c) = &report.corner {
         let row = report.series.len();
@@ -52,8 +60,11 @@ fn symmetric_range(values: &[f64]) -> f64 {
 }
 
 fn error_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, s: &Series, before: bool) -> DrawResult {
-    let (values, label, color) =
-        if before { (&s.before_um, "before (planned trajectory as command)", RED) } else { (&s.after_um, "after (reshaped command)", BLUE) };
+    let (values, label, color) = if before {
+        (&s.before_um, "before (planned trajectory as command)", RED)
+    } else {
+        (&s.after_um, "after (reshaped command)", BLUE)
+    };
     let t_end = s.t_s.last().copied().unwrap_or(1.0).max(1e-3);
     let y = symmetric_range(values);
     let mut chart = ChartBuilder::on(area)
@@ -67,7 +78,12 @@ fn error_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, s: &Serie
         .draw_series(LineSeries::new(s.t_s.iter().copied().zip(values.iter().copied()), &color))?
         .label(label)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-    chart.configure_series_labels().label_font((FONT, 12)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw()?;
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
     Ok(())
 }
 
@@ -89,12 +105,22 @@ fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &Corn
             .x_label_area_size(36)
             .y_label_area_size(64)
             .build_cartesian_2d(0.0..dev.len().max(2) as f64, 0.0..y)?;
-        chart.configure_mesh().x_desc("sample in window (periods)").y_desc("distance (um)").label_style((FONT, 12)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("sample in window (periods)")
+            .y_desc("distance (um)")
+            .label_style((FONT, 12))
+            .draw()?;
         chart
             .draw_series(LineSeries::new(dev, &BLUE))?
             .label("|command - programmed path|")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart.configure_series_labels().label_font((FONT, 12)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw()?;
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
         return Ok(());
     }
     let all = c.path_mm.iter().chain(&c.command_mm);
@@ -129,6 +155,11 @@ fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &Corn
         .draw_series(LineSeries::new(pts(&c.command_mm), &BLUE))?
         .label("reshaped command")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart.configure_series_labels().label_font((FONT, 12)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw()?;
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
     Ok(())
 }

@@ -1,10 +1,38 @@
 //! Inverse dynamics: from the desired trajectory x of one axis, the command X = x + e whose
 //! closed-loop response is x. Two methods: the paper's (spline + RK4 of eq. 13) and a
 //! sample-exact inversion of the sampled model.
+//!
+//! Both share the end of a section (`tail.rs`): the command comes back to the programmed end
+//! point while the axis stands there, held by stiction, in as few periods as the breakaway
+//! torque allows (10 to 44 ms on the butterfly; without stiction, `--friction none`, the PID
+//! law's slow root makes it seconds).
+//!
+//! Measured against the twin with the reshaper given the plant's own friction
+//! (`cargo test --release --test reshape -- --nocapture`), on the butterfly planned at
+//! 150 mm/s and 3000 mm/s^2, largest tracking error, x / y:
+//!
+//! | machine | unshaped | paper | exact | Test 3 (J +25%, B -25%), exact |
+//! | --- | --- | --- | --- | --- |
+//! | Test 1 | 400 / 376 um | 7.0 / 3.2 um | 0.22 / 0.18 um | 53 / 51 um |
+//! | Test 2 | 940 / 957 um | 14.4 / 2.1 um | 0.22 / 0.18 um | 233 / 239 um |
+//!
+//! With the shipped profiles' trained friction (SNN) instead of the plant's: 0.24 / 0.19 um
+//! (Test 1) and 0.23 / 0.22 um (Test 2). A friction known 1% too high costs 2.2 to 2.7 um
+//! (1% of 2000 Nm at 150 mm/s is 2 V of u, 2 um of e).
+
+mod exact;
+mod kin;
+mod paper;
+mod spline;
+mod table;
+mod tail;
+
+pub use exact::Refinement;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Method {
-    /// Sample-exact one-step-ahead inversion (default).
+    /// Sample-exact inversion of the sampled model (default): the PID law integrated with
+    /// sub-sample reversals, then corrected on the model until it meets every sample.
     #[default]
     Exact,
     /// The seed paper's method, kept for comparison.
@@ -20,12 +48,123 @@ pub struct AxisDrive<'a> {
     pub friction: &'a dyn Friction,
 }
 
+/// Sections from this many samples on run the exact method with the friction tabulated
+/// (`table.rs`: 4100 evaluations to build, against some 50 a sample without it).
+const TABULATE_FROM: usize = 1000;
+
+/// Tuning of the reshaper; the defaults are the product's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// RK4 sub-steps per period of the model inside the exact method; 0 picks them from the
+    /// loop's speed ([`auto_substeps`]). The twin locates its friction events inside a
+    /// sub-step, so the count changes only its RK4 error: on the shipped machines the reshaped
+    /// command's tracking error in the twin (20 sub-steps) is the same to 1 nm with 2 to 20 of
+    /// them in the reshaper, which runs the model several times per sample.
+    pub substeps: usize,
+    /// Most model simulations of the exact method's learning iteration.
+    pub max_iterations: usize,
+    /// The exact method stops when the model matches every sample within this, mm.
+    pub tolerance_mm: f64,
+    /// Fraction of the breakaway torque that the tail lets the drive use while the axis stands.
+    pub hold_fraction: f64,
+    /// The tail ends once |e| is below this, mm (0.1 um).
+    pub settle_mm: f64,
+    /// Longest tail, s.
+    pub max_tail_s: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            substeps: 0,
+            max_iterations: 3,
+            tolerance_mm: 1e-5,
+            hold_fraction: 0.5,
+            settle_mm: 1e-4,
+            max_tail_s: 10.0,
+        }
+    }
+}
+
+/// Sub-steps for the reshaper's model: the step times the sum of the closed-loop pole
+/// magnitudes, (B + rg ka kt kd) / J, within 0.1 per sub-step (RK4 error far below 1e-9 of
+/// the motion), at least 2, at most the twin's [`crate::servo::DEFAULT_SUBSTEPS`].
+pub fn auto_substeps(m: &AxisModel, dt: f64) -> usize {
+    let rate = (m.B + m.rg * m.ka * m.kt * m.kd) / m.J;
+    ((dt * rate / 0.1).ceil() as usize).clamp(2, crate::servo::DEFAULT_SUBSTEPS)
+}
+
+/// One reshaped axis.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Reshaped {
+    /// The command samples X, at least as many as the desired ones.
+    pub cmd: Vec<f64>,
+    /// Samples appended after the desired ones to bring the command back to the end point.
+    pub tail: usize,
+    /// What the exact method's iteration reached (default for the paper's method).
+    pub refinement: Refinement,
+}
+
 /// Reshapes one axis: from the desired samples `x` (at rest at both ends, period `dt`), the
 /// command samples X. The result is at least as long as `x`: where the command has not come
 /// back to the end point when x stops, samples follow until it has.
 pub fn reshape_axis(x: &[f64], dt: f64, drive: &AxisDrive, method: Method) -> Vec<f64> {
-    let _ = (dt, drive, method);
-    x.to_vec()
+    reshape_axis_with(x, dt, drive, method, &Options::default()).cmd
+}
+
+/// [`reshape_axis`] with explicit options and the figures of the run.
+pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, opts: &Options) -> Reshaped {
+    let m = &drive.model;
+    let f = drive.friction;
+    let n = x.len();
+    let still = x.windows(2).all(|w| w[0] == w[1]);
+    // The PID law needs kd > 0 (relative degree one); the profile check rejects the others.
+    if n < 2 || still || !(m.kd > 0.0 && m.kp > 0.0 && m.J > 0.0 && dt > 0.0) {
+        return Reshaped { cmd: x.to_vec(), ..Default::default() };
+    }
+    let x_end = x[n - 1];
+    // The central-difference velocity is zero from one sample after the motion ends.
+    let stop = kin::motion_end(x) + 1;
+    let mut xd: Vec<f64> = x[..n.min(stop + 1)].to_vec();
+    xd.resize(stop + 1, x_end);
+    let omega_max = kin::velocities(x, dt).iter().fold(0.0f64, |a, v| a.max(v.abs())) / m.rg;
+    let table;
+    let f: &dyn Friction = if method == Method::Exact && n >= TABULATE_FROM {
+        // Just past the plan's top speed: beyond the table the model itself answers, and a
+        // trained network counts evaluations outside its training range as the job's.
+        table = table::Table::new(f, 1.02 * omega_max + 50.0);
+        &table
+    } else {
+        f
+    };
+    let (e, mut end) = match method {
+        Method::Paper => paper::errors(&xd, dt, m, f),
+        Method::Exact => exact::pid_law(&xd, dt, m, f),
+    };
+    let mut cmd: Vec<f64> = xd.iter().zip(&e).map(|(x, e)| x + e).collect();
+    cmd[0] = xd[0];
+    let mut refinement = Refinement::default();
+    if method == Method::Exact {
+        // The exact method lands the axis at rest on the first sample at the end point.
+        let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
+        let model = exact::Sampled { m, f, dt, substeps };
+        let (r, mut states) = exact::refine(&xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
+        refinement = r;
+        let m_end = stop - 1;
+        exact::land(&xd, &mut cmd, &model, &mut states, m_end);
+        cmd.truncate(m_end + 1);
+        end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
+    }
+    let kakt = m.ka * m.kt;
+    let u_hold = opts.hold_fraction * f.breakaway(1.0).min(f.breakaway(-1.0)) / kakt;
+    let max_tail = (opts.max_tail_s / dt).ceil() as usize;
+    let tail = tail::settle(m, dt, end, u_hold, opts.settle_mm, max_tail);
+    cmd.extend(tail.iter().map(|e| x_end + e));
+    if cmd.len() < n {
+        cmd.resize(n, x_end);
+    }
+    let tail = cmd.len() - n;
+    Reshaped { cmd, tail, refinement }
 }
 
 /// Reshapes every axis that has a drive; the others are copied. All axes are padded with
@@ -47,4 +186,58 @@ pub fn reshape_section(
         .collect();
     let n = cols.iter().map(Vec::len).max().unwrap_or(0);
     (0..n).map(|k| std::array::from_fn(|a| *cols[a].get(k).or(cols[a].last()).unwrap_or(&0.0))).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::servo::{DEFAULT_SUBSTEPS, Stribeck, run};
+
+    const PLANT: Stribeck = Stribeck { fc: 500.0, fs: 100.0, fv: 0.05, ws: 1000.0 };
+
+    fn model() -> AxisModel {
+        AxisModel { ka: 5.0, kt: 2.0, rg: 0.005, J: 0.003, B: 0.006, kp: 1000.0, ki: 1000.0, kd: 10.0 }
+    }
+
+    /// Reshapes `x` by both methods and checks the contract: starts at x[0], ends at the end
+    /// point, at least as long; returns the exact method's largest error in the twin, mm.
+    fn check(x: &[f64]) -> f64 {
+        let drive = AxisDrive { model: model(), friction: &PLANT };
+        let mut worst = 0.0;
+        for method in [Method::Paper, Method::Exact] {
+            let cmd = reshape_axis(x, 1e-3, &drive, method);
+            assert!(cmd.len() >= x.len());
+            assert_eq!(cmd.first(), x.first());
+            assert_eq!(cmd.last(), x.last());
+            let pos = run(&model(), &PLANT, &cmd, 1e-3, DEFAULT_SUBSTEPS).pos;
+            let end = x.last().copied().unwrap_or(0.0);
+            let err = pos.iter().enumerate().map(|(k, p)| (x.get(k).unwrap_or(&end) - p).abs()).fold(0.0, f64::max);
+            if method == Method::Exact {
+                worst = err;
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn short_and_standing_motions_keep_the_contract() {
+        assert_eq!(check(&[]), 0.0);
+        assert_eq!(check(&[1.0]), 0.0);
+        assert_eq!(check(&[1.0, 1.0, 1.0]), 0.0);
+        // 1.5 um in one period from rest to rest: not a motion a plan makes, nor one the axis
+        // can follow exactly.
+        let e = check(&[0.0, 0.0015]);
+        assert!(e < 1.5e-3, "{e}");
+        let e = check(&[0.0, 0.0015, 0.003]);
+        assert!(e < 1e-3, "{e}");
+        let e = check(&[0.0, 0.0015, 0.006, 0.0105, 0.012, 0.012]);
+        assert!(e < 1e-3, "{e}");
+    }
+
+    #[test]
+    fn auto_substeps_of_the_shipped_machines() {
+        assert_eq!(auto_substeps(&model(), 1e-3), 2);
+        let stiff = AxisModel { J: 0.0001, ..model() };
+        assert_eq!(auto_substeps(&stiff, 1e-3), 20);
+    }
 }

@@ -2,7 +2,11 @@
 //! fails: it returns the program and the diagnostics of every bad line (the line is dropped
 //! from the program and parsing goes on at the next line). The dialect is grammar/gcode.ebnf.
 
+pub mod codes;
+pub mod lexer;
+
 use crate::diag::{Diagnostic, Span};
+use codes::Support;
 
 /// A parsed program: the blocks up to the program end, in source order.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -10,6 +14,9 @@ pub struct Program {
     pub blocks: Vec<Block>,
     /// How the program ended; `None` when the text ran out with neither M2/M30 nor a closing `%`.
     pub end: Option<ProgramEnd>,
+    /// The text after the program end (M2/M30 or closing `%`), not read: kept to be copied
+    /// through verbatim. Empty when the program ran to the end of the text.
+    pub tail: Span,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,6 +81,244 @@ pub struct Comment {
 
 /// Parses a whole program. Never panics; see the module doc.
 pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
-    let _ = src;
-    (Program::default(), vec![Diagnostic::error(Span::default(), "parser not built yet")])
+    let mut program = Program::default();
+    let mut diags = Vec::new();
+    let mut words = Vec::with_capacity(16);
+    let mut comments = Vec::with_capacity(4);
+    let mut pos = 0;
+    let mut line_no = 0u32;
+    let mut opened_percent = false;
+    let mut seen_words = false;
+    let mut control_warned = false;
+    let mut last_line = Span::default();
+    let bytes = src.as_bytes();
+    while pos < src.len() {
+        let nl = bytes[pos..].iter().position(|&b| b == b'\n').map_or(src.len(), |k| pos + k);
+        let next = (nl + 1).min(src.len());
+        let end = if nl > pos && bytes[nl - 1] == b'\r' { nl - 1 } else { nl };
+        line_no = line_no.saturating_add(1);
+        let text = &src[pos..end];
+        let span = Span::new(pos, end);
+        if !text.trim().is_empty() {
+            last_line = span;
+        }
+        let info = match lexer::line(text, pos, &mut words, &mut comments) {
+            Ok(info) => info,
+            Err(e) => {
+                let start = (pos + text.len().saturating_sub(e.at.len())).min(end);
+                let mut stop = (start + e.len).min(end).max(start);
+                while !src.is_char_boundary(stop) {
+                    stop += 1;
+                }
+                let d = Diagnostic::error(Span::new(start, stop), e.message);
+                let d = match e.hint {
+                    Some(h) => d.with_hint(h),
+                    None => d,
+                };
+                // A word before the lexical error may name an unsupported feature first.
+                diags.push(match check_block(src, &words, seen_words) {
+                    Err(earlier) if earlier.span.start < start => earlier,
+                    _ => d,
+                });
+                pos = next;
+                continue;
+            }
+        };
+        if let Some(k) = info.control_char
+            && !control_warned
+        {
+            control_warned = true;
+            let c = text[k..].chars().next().unwrap_or(' ');
+            diags.push(Diagnostic::warning(
+                Span::new(pos + k, pos + k + c.len_utf8()),
+                format!("control character U+{:04X} ignored", c as u32),
+            ));
+        }
+        if let Err(d) = check_block(src, &words, seen_words) {
+            diags.push(d);
+            pos = next;
+            continue;
+        }
+        let ends = words.iter().any(|w| w.letter == b'M' && matches!(w.code(), Some(20) | Some(300)));
+        seen_words |= !words.is_empty();
+        let percent = info.percent;
+        program.blocks.push(Block {
+            span,
+            line: line_no,
+            deleted: info.deleted,
+            number: info.number,
+            words: words.clone(),
+            comments: comments.clone(),
+            percent,
+        });
+        pos = next;
+        if percent {
+            if !opened_percent && program.blocks.iter().all(|b| b.percent || b.words.is_empty()) {
+                opened_percent = true;
+            } else {
+                program.end = Some(ProgramEnd::Percent { span });
+                break;
+            }
+        } else if ends {
+            program.end = Some(ProgramEnd::M2M30 { block: program.blocks.len() - 1 });
+            break;
+        }
+    }
+    program.tail = Span::new(pos.min(src.len()), src.len());
+    if program.end.is_none() {
+        diags.push(
+            Diagnostic::warning(last_line, "the program has neither M2/M30 nor a closing '%'")
+                .with_hint("it is read to the end of the file; add M30 to make the end explicit"),
+        );
+    }
+    (program, diags)
+}
+
+/// The rules on the words of one block: one word per letter (but G and M), known and
+/// supported codes, one code per modal group, no unsupported axis or O-word.
+fn check_block(src: &str, words: &[Word], seen_words: bool) -> Result<(), Diagnostic> {
+    let mut letters = 0u32;
+    let mut g_groups: [Option<u32>; codes::GGroup::NurbsEnd as usize + 1] = Default::default();
+    let mut m_groups: [Option<u32>; 10] = [None; 10];
+    let text = |w: &Word| src[w.span.start..w.span.end].split_whitespace().collect::<String>();
+    for w in words {
+        match w.letter {
+            b'G' => {
+                let Some(code) = w.code() else {
+                    return Err(Diagnostic::error(w.span, format!("{} is not a G code", text(w)))
+                        .with_hint("G codes have at most one decimal (G6.2, G59.3)"));
+                };
+                let name = codes::g_name(code);
+                let Some((group, support)) = codes::g_code(code) else {
+                    return Err(Diagnostic::error(w.span, format!("unknown G code {name}")));
+                };
+                if let (Support::Unsupported(_), 700 | 710) = (support, code) {
+                    return Err(Diagnostic::error(w.span, format!("{name}: lathe cycles not supported"))
+                        .with_hint("in older dialects G70/G71 mean inch/metric units: write G20/G21"));
+                }
+                if let Support::Unsupported(feature) = support {
+                    return Err(Diagnostic::error(w.span, format!("{name}: {feature} not supported"))
+                        .with_hint(format!("the CAM post must expand {feature} into G0/G1/G2/G3 moves")));
+                }
+                // G80 beside another motion code is accepted (CAM headers write `G0 G80`).
+                let g80 = |c: u32| c == 800;
+                if let Some(other) =
+                    g_groups[group as usize].filter(|c| !(group == codes::GGroup::Motion && (g80(*c) || g80(code))))
+                {
+                    return Err(Diagnostic::error(
+                        w.span,
+                        format!(
+                            "{} and {name} on one line are both in the {} modal group",
+                            codes::g_name(other),
+                            group.name()
+                        ),
+                    ));
+                }
+                if g_groups[group as usize].is_none_or(g80) {
+                    g_groups[group as usize] = Some(code);
+                }
+            }
+            b'M' => {
+                let code = w.code().filter(|c| c.is_multiple_of(10)).map(|c| c / 10);
+                let Some(code) = code else {
+                    return Err(Diagnostic::error(w.span, format!("{} is not an M code", text(w))));
+                };
+                if code == 98 {
+                    return Err(Diagnostic::error(w.span, "subprogram calls (M98) are not supported")
+                        .with_hint(lexer::CAM_HINT_OWORD));
+                }
+                if let Some(g) = codes::m_group(code) {
+                    if let Some(other) = m_groups[g as usize] {
+                        return Err(Diagnostic::error(
+                            w.span,
+                            format!("M{other} and M{code} on one line are in the same modal group"),
+                        ));
+                    }
+                    m_groups[g as usize] = Some(code);
+                }
+            }
+            l => {
+                let bit = 1u32 << (l - b'A');
+                if letters & bit != 0 {
+                    return Err(Diagnostic::error(w.span, format!("two {} words on one line", l as char)));
+                }
+                letters |= bit;
+                match l {
+                    b'U' | b'V' | b'W' => {
+                        return Err(Diagnostic::error(
+                            w.span,
+                            format!("axis word {}: the U, V and W axes are not supported", text(w)),
+                        )
+                        .with_hint("only the X, Y and Z axes are supported"));
+                    }
+                    b'O' if seen_words || words.len() > 1 => {
+                        return Err(Diagnostic::error(
+                            w.span,
+                            format!("O-word {}: subroutines and control flow are not supported", text(w)),
+                        )
+                        .with_hint(lexer::CAM_HINT_OWORD));
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diag::render_all;
+
+    fn check(src: &str, expected: &str) {
+        let (_, diags) = parse(src);
+        let errors: Vec<_> = diags.into_iter().filter(|d| d.is_error()).collect();
+        assert_eq!(render_all("t", src, &errors).trim_end(), expected, "{src}");
+    }
+
+    #[test]
+    fn blocks() {
+        let (p, d) = parse("%\r\nN10 G1 X1 (a)\r\n/G0 Y2\n%\nG1 X5\n");
+        assert!(d.is_empty(), "{d:?}");
+        assert_eq!(p.blocks.len(), 4);
+        assert_eq!(p.blocks[1].number.map(|w| w.value), Some(10.0));
+        assert_eq!(p.blocks[1].words.len(), 2);
+        assert_eq!(p.blocks[1].comments.len(), 1);
+        assert!(p.blocks[2].deleted);
+        assert_eq!(p.blocks[2].line, 3);
+        assert!(matches!(p.end, Some(ProgramEnd::Percent { .. })));
+        assert_eq!(&"%\r\nN10 G1 X1 (a)\r\n/G0 Y2\n%\nG1 X5\n"[p.tail.start..], "G1 X5\n");
+    }
+
+    #[test]
+    fn errors() {
+        check(
+            "G1 X1 X2\nG81 X1\nG0 G1 X1\nO100 sub\nG1 U5\n",
+            "t:1:7: error: two X words on one line\n\
+             t:2:1: error: G81: canned cycles not supported\n  = hint: the CAM post must expand canned cycles into G0/G1/G2/G3 moves\n\
+             t:3:4: error: G0 and G1 on one line are both in the motion modal group\n\
+             t:4:1: error: O-words (subroutines and control flow) are not supported\n  = hint: the CAM post must expand subroutines, loops and conditions into plain blocks\n\
+             t:5:4: error: axis word U5: the U, V and W axes are not supported\n  = hint: only the X, Y and Z axes are supported",
+        );
+        check(
+            "G1.25 X1\nG123\nM98 P1\n",
+            "t:1:1: error: G1.25 is not a G code\n  = hint: G codes have at most one decimal (G6.2, G59.3)\nt:2:1: error: unknown G code G123\nt:3:1: error: subprogram calls (M98) are not supported\n  = hint: the CAM post must expand subroutines, loops and conditions into plain blocks",
+        );
+    }
+
+    #[test]
+    fn program_number_and_end() {
+        let (p, d) = parse("%\nO1000 (name)\nG0 X1\nM30\n%\n");
+        assert!(!has(&d), "{d:?}");
+        assert_eq!(p.blocks.len(), 4);
+        assert_eq!(p.end, Some(ProgramEnd::M2M30 { block: 3 }));
+        let (_, d) = parse("G0 X1\n");
+        assert_eq!(d.len(), 1);
+        assert!(!d[0].is_error());
+    }
+
+    fn has(d: &[Diagnostic]) -> bool {
+        crate::diag::has_errors(d)
+    }
 }

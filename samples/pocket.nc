@@ -1,0 +1,61 @@
+%
+(pocket.nc: a 40 x 30 mm pocket with 5 mm corner radii, two depth passes)
+(tool: 6 mm flat end mill, T1)
+G21 G90 G17 G94 G40 G49 G80
+G54
+T1 M6
+S12000 M3
+G0 X5 Y0
+G43 H1 Z5
+M8
+(--- depth 1: outline with centre-format arcs, then the inner loop with R arcs)
+G0 Z1
+G1 Z-2 F200
+G1 X35 F600
+G3 X40 Y5 I0 J5
+G1 Y25
+G3 X35 Y30 I-5 J0
+G1 X5
+G3 X0 Y25 I0 J-5
+G1 Y5
+G3 X5 Y0 I5 J0
+G1 X10 Y8
+G1 X30
+G3 X32 Y10 R2
+G1 Y20
+G3 X30 Y22 R2
+G1 X10
+G3 X8 Y20 R2
+G1 Y10
+G3 X10 Y8 R2
+G1 Y15
+G1 X30
+G0 Z1
+(--- depth 2)
+G0 X5 Y0
+G1 Z-4 F200
+G1 X35 F600
+G3 X40 Y5 I0 J5
+G1 Y25
+G3 X35 Y30 I-5 J0
+G1 X5
+G3 X0 Y25 I0 J-5
+G1 Y5
+G3 X5 Y0 I5 J0
+G1 X10 Y8
+G1 X30
+G3 X32 Y10 R2
+G1 Y20
+G3 X30 Y22 R2
+G1 X10
+G3 X8 Y20 R2
+G1 Y10
+G3 X10 Y8 R2
+G1 Y15
+G1 X30
+G0 Z5
+M9
+M5
+G49
+M30
+%

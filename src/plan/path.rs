@@ -1,0 +1,354 @@
+//! The path of one run of feed moves as pieces (the programmed curves, lines shortened by
+//! corner blends, and the blends) and its arc-length grid: at each node the unit tangent and
+//! curvature vector (the path's first and second derivatives in arc length), the curve
+//! parameter and du/ds for the s -> u map, and the static cap on the squared path speed.
+
+use super::Limits;
+use crate::AXES;
+use crate::geometry::blend::{self, Blend};
+use crate::geometry::{Curve, Derivs, Line, Vec3};
+use crate::interp::{Feed, Move};
+
+/// Shorter moves are skipped (they take no time and have no direction), mm.
+const MIN_LENGTH_MM: f64 = 1e-9;
+/// Joins whose tangents differ by less than this (rad) are tangent: they pass without stop.
+const TANGENT_RAD: f64 = 1e-7;
+/// Joins up to this angle (rad) without a blend pass at a speed whose velocity jump fits in
+/// one period; beyond it the machine stops exactly.
+const NEAR_TANGENT_RAD: f64 = 0.01;
+/// Sharper turns than this (rad; reversals and near-reversals) stop exactly even when
+/// blending: a blend would double back on itself.
+const MAX_BLEND_RAD: f64 = 0.9 * std::f64::consts::PI;
+/// Share of the acceleration limit the velocity jump of a near-tangent join may use (the
+/// planner keeps `1 - ACC_MARGIN` of every limit free for it).
+const JUMP_SHARE: f64 = 0.004;
+/// The planner keeps per-axis accelerations within this share of the limit (the rest absorbs
+/// the grid's discretisation and the velocity jumps of near-tangent joins).
+pub const ACC_MARGIN: f64 = 0.995;
+/// Largest tangent turn between grid nodes on a curve, rad.
+const TURN_PER_NODE: f64 = 0.1;
+/// Grid steps per period of travel at the speed the curve allows.
+const NODES_PER_PERIOD: f64 = 2.0;
+
+pub enum Piece<'a> {
+    Curve(&'a Curve),
+    Line(Line),
+    Blend(Blend),
+}
+
+impl Piece<'_> {
+    pub fn domain(&self) -> (f64, f64) {
+        match self {
+            Piece::Curve(c) => c.domain(),
+            _ => (0.0, 1.0),
+        }
+    }
+    pub fn point(&self, u: f64) -> Vec3 {
+        match self {
+            Piece::Curve(c) => c.point(u),
+            Piece::Line(l) => l.point(u),
+            Piece::Blend(b) => b.point(u),
+        }
+    }
+    fn derivs(&self, u: f64) -> Derivs {
+        match self {
+            Piece::Curve(c) => c.derivs(u),
+            Piece::Line(l) => l.derivs(u),
+            Piece::Blend(b) => b.derivs(u),
+        }
+    }
+    fn is_line(&self) -> bool {
+        matches!(self, Piece::Line(_) | Piece::Curve(Curve::Line(_)))
+    }
+}
+
+/// One grid node.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Node {
+    /// Arc length from the run's start, mm.
+    pub s: f64,
+    /// Curve parameter of the piece the node belongs to, and du/ds there.
+    pub u: f64,
+    pub m: f64,
+    /// d2u/ds2, for the quintic Hermite s -> u map.
+    pub k: f64,
+    pub piece: u32,
+    /// dx/ds and d2x/ds2.
+    pub tan: [f64; AXES],
+    pub curv: [f64; AXES],
+    /// Static cap on the squared path speed: feed, axis velocities, chord error, joins.
+    pub cap: f64,
+}
+
+/// The path of a run of moves and its grid.
+pub struct Path<'a> {
+    pub pieces: Vec<Piece<'a>>,
+    pub nodes: Vec<Node>,
+    /// For each move of the run, the arc length where it ends (at a blended corner: the
+    /// blend's midpoint, nearest the corner).
+    pub move_end_s: Vec<f64>,
+}
+
+enum Join {
+    Tangent,
+    /// Cap on the squared speed through the join.
+    Cap(f64),
+    /// Blend between two lines with parameter `a` (see `Blend::new`).
+    Blend(f64),
+}
+
+fn feed_mm_s(m: &Move, limits: &Limits) -> f64 {
+    match m.feed {
+        Feed::Rate { mm_s } => mm_s.min(limits.feed_max_mm_s),
+        // Timed moves are not planned; the feed only sets the grid's spacing.
+        Feed::InverseTime { .. } => limits.feed_max_mm_s,
+    }
+}
+
+fn unit(v: Vec3) -> Vec3 {
+    let n = v.norm();
+    if n > 0.0 { v / n } else { v }
+}
+
+fn end_tangent(c: &Curve, at_end: bool) -> Vec3 {
+    let (a, b) = c.domain();
+    let d = c.derivs(if at_end { b } else { a });
+    if d.d1.norm() > 0.0 {
+        return unit(d.d1);
+    }
+    // A degenerate end derivative (repeated control points): step a little inside.
+    let u = if at_end { b - 1e-9 * (b - a) } else { a + 1e-9 * (b - a) };
+    unit(c.derivs(u).d1)
+}
+
+fn classify(prev: &Move, next: &Move, limits: &Limits) -> Join {
+    let (t1, t2) = (end_tangent(&prev.curve, true), end_tangent(&next.curve, false));
+    let gap = t2 - t1;
+    let angle = 2.0 * (0.5 * gap.norm()).min(1.0).asin();
+    if angle <= TANGENT_RAD {
+        return Join::Tangent;
+    }
+    if let (Curve::Line(l1), Curve::Line(l2)) = (&prev.curve, &next.curve)
+        && limits.corner_tolerance_mm > 0.0
+        && angle < MAX_BLEND_RAD
+    {
+        // Each line gives at most half its length to the blend at either end.
+        let reach = 2.0 * blend::REACH;
+        let h = Blend::a_for_tolerance(t1, t2, limits.corner_tolerance_mm)
+            .min(l1.length() / reach)
+            .min(l2.length() / reach);
+        return Join::Blend(h);
+    }
+    if angle > NEAR_TANGENT_RAD {
+        return Join::Cap(0.0);
+    }
+    // v |t2_a - t1_a| / T <= share * A_a: the velocity jump, spread over one period.
+    let mut cap = f64::INFINITY;
+    for a in 0..AXES {
+        let g = gap[a].abs();
+        if g > 0.0 {
+            cap = cap.min(JUMP_SHARE * limits.acc_max_mm_s2[a] * limits.period_s / g);
+        }
+    }
+    Join::Cap(cap * cap)
+}
+
+/// Builds the pieces and grid of a run of moves (all under `Feed::Rate` or all timed).
+pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
+    let live: Vec<usize> = (0..moves.len()).filter(|&j| !moves[j].curve.is_point(MIN_LENGTH_MM)).collect();
+    let joins: Vec<Join> = live
+        .windows(2)
+        .map(|w| {
+            let j = classify(&moves[w[0]], &moves[w[1]], limits);
+            match j {
+                Join::Blend(_) if !blend => Join::Cap(0.0),
+                Join::Cap(_) if !blend => Join::Tangent,
+                j => j,
+            }
+        })
+        .collect();
+    let mut path = Path {
+        pieces: Vec::with_capacity(2 * live.len()),
+        nodes: Vec::with_capacity(8 * live.len()),
+        move_end_s: vec![f64::NAN; moves.len()],
+    };
+    let mut s = 0.0;
+    // A join's cap, for the first node of the next piece.
+    let mut pending = f64::INFINITY;
+    for (k, &j) in live.iter().enumerate() {
+        let mv = &moves[j];
+        let feed = feed_mm_s(mv, limits);
+        let a_before = if k > 0 { if let Join::Blend(a) = joins[k - 1] { a } else { 0.0 } } else { 0.0 };
+        let a_after = joins.get(k).map_or(0.0, |jn| if let Join::Blend(a) = jn { *a } else { 0.0 });
+        let piece = match &mv.curve {
+            Curve::Line(l) if a_before > 0.0 || a_after > 0.0 => {
+                let d = unit(l.p1 - l.p0);
+                let r = blend::REACH;
+                Piece::Line(Line { p0: l.p0 + d * (r * a_before), p1: l.p1 - d * (r * a_after) })
+            }
+            c => Piece::Curve(c),
+        };
+        let first = path.nodes.len();
+        if !matches!(&piece, Piece::Line(l) if l.length() <= MIN_LENGTH_MM * 1e-3) {
+            s = add_piece(&mut path, piece, s, feed, limits, pending);
+            pending = f64::INFINITY;
+        }
+        if k == 0 && !path.nodes.is_empty() {
+            path.nodes[first].cap = 0.0;
+        }
+        path.move_end_s[j] = s;
+        match joins.get(k) {
+            Some(Join::Blend(a)) => {
+                let next = &moves[live[k + 1]];
+                let (Curve::Line(l1), Curve::Line(l2)) = (&mv.curve, &next.curve) else { unreachable!() };
+                let bl = Blend::new(l1.p1, unit(l1.p1 - l1.p0), unit(l2.p1 - l2.p0), *a);
+                let f = feed.min(feed_mm_s(next, limits));
+                let s0 = s;
+                s = add_piece(&mut path, Piece::Blend(bl), s, f, limits, f64::INFINITY);
+                // The blend is symmetric: its midpoint, nearest the corner, is halfway along.
+                path.move_end_s[j] = 0.5 * (s0 + s);
+            }
+            Some(Join::Cap(c)) => {
+                let n = path.nodes.len();
+                if n > 0 {
+                    path.nodes[n - 1].cap = path.nodes[n - 1].cap.min(*c);
+                }
+                pending = *c;
+            }
+            _ => {}
+        }
+    }
+    if let Some(last) = path.nodes.last_mut() {
+        last.cap = 0.0;
+    }
+    let mut prev = 0.0;
+    for e in &mut path.move_end_s {
+        if e.is_nan() {
+            *e = prev;
+        }
+        prev = *e;
+    }
+    path
+}
+
+/// Appends the grid of one piece starting at arc length `s0`, its first node capped at
+/// `first_cap`; returns its end's arc length.
+fn add_piece<'a>(path: &mut Path<'a>, piece: Piece<'a>, s0: f64, feed: f64, limits: &Limits, first_cap: f64) -> f64 {
+    let index = path.pieces.len() as u32;
+    let first = path.nodes.len();
+    let (a, b) = piece.domain();
+    let h_max = (feed * limits.period_s / NODES_PER_PERIOD).max(1e-6);
+    let end_s = if piece.is_line() {
+        let d = piece.derivs(a);
+        let len = d.d1.norm();
+        let n = ((len / h_max).ceil() as usize).max(2);
+        for i in 0..=n {
+            let u = if i == n { b } else { a + (b - a) * i as f64 / n as f64 };
+            let node = make_node(&piece, index, u, s0 + len * (u - a) / (b - a), feed, limits, Some(&d));
+            path.nodes.push(node);
+        }
+        s0 + len
+    } else {
+        march(path, &piece, index, a, b, s0, feed, h_max, limits)
+    };
+    path.nodes[first].cap = path.nodes[first].cap.min(first_cap);
+    path.pieces.push(piece);
+    end_s
+}
+
+#[allow(clippy::too_many_arguments)]
+fn march(
+    path: &mut Path,
+    piece: &Piece,
+    index: u32,
+    a: f64,
+    b: f64,
+    s0: f64,
+    feed: f64,
+    h_max: f64,
+    limits: &Limits,
+) -> f64 {
+    let first = path.nodes.len();
+    let acc_hi = limits.acc_max_mm_s2.iter().cloned().fold(0.0, f64::max);
+    let (mut u, mut s) = (a, s0);
+    path.nodes.push(make_node(piece, index, a, s0, feed, limits, None));
+    // The step wanted where the curvature is `kappa`: a fraction of a period's travel at the
+    // speed the curve allows, and a small turn of the tangent.
+    let target = |kappa: f64| {
+        let mut v_est = feed;
+        if kappa > 0.0 {
+            v_est = v_est
+                .min((2.0 * acc_hi / kappa).sqrt())
+                .min((8.0 * limits.chord_error_mm / kappa).sqrt() / limits.period_s);
+        }
+        let mut h = (v_est * limits.period_s / NODES_PER_PERIOD).min(h_max);
+        if kappa > 0.0 {
+            h = h.min(TURN_PER_NODE / kappa);
+        }
+        h.max(1e-7)
+    };
+    let norm = |c: &[f64; AXES]| c.iter().map(|c| c * c).sum::<f64>().sqrt();
+    while u < b {
+        let node = path.nodes[path.nodes.len() - 1];
+        let h = target(norm(&node.curv));
+        // |C'| and its derivative (C' . C'') / |C'| at the start, from the node's du/ds and d2u/ds2.
+        let (f0, df0) = if node.m > 0.0 { (1.0 / node.m, -node.k / (node.m * node.m * node.m)) } else { (0.0, 0.0) };
+        let mut du = if node.m > 0.0 && node.m.is_finite() { h * node.m } else { 1e-6 * (b - a) };
+        if path.nodes.len() == first + 1 {
+            // At least two steps per piece, so that a piece between two stops has room to move.
+            du = du.min(0.5 * (b - a));
+        }
+        let mut tries = 0;
+        let (u1, next) = loop {
+            let u1 = if u + du >= b - 1e-12 * (b - a) { b } else { u + du };
+            let end = piece.derivs(u1);
+            let f1 = end.d1.norm();
+            let df1 = if f1 > 0.0 { end.d1.dot(&end.d2) / f1 } else { 0.0 };
+            // The corrected trapezoid rule (Hermite cubic of the speed): as accurate as
+            // Simpson's on a short step, from the derivatives the nodes have anyway.
+            let hu = u1 - u;
+            let ds = 0.5 * hu * (f0 + f1) + hu * hu / 12.0 * (df0 - df1);
+            let next = make_node(piece, index, u1, s + ds, feed, limits, Some(&end));
+            // The step must also suit the far end (it may run into a sharp bend) and must not
+            // jump over one (the tangent turns little across it).
+            let dot: f64 = (0..AXES).map(|a| node.tan[a] * next.tan[a]).sum();
+            let turn_ok = 1.0 - dot <= 2.0 * TURN_PER_NODE * TURN_PER_NODE;
+            if (ds <= 1.5 * h.min(target(norm(&next.curv))) && turn_ok) || tries >= 40 {
+                break (u1, next);
+            }
+            du *= 0.5;
+            tries += 1;
+        };
+        s = next.s;
+        u = u1;
+        path.nodes.push(next);
+    }
+    s
+}
+
+fn make_node(piece: &Piece, index: u32, u: f64, s: f64, feed: f64, limits: &Limits, d: Option<&Derivs>) -> Node {
+    let d = d.copied().unwrap_or_else(|| piece.derivs(u));
+    let (t, n) = d.arc_length_derivs();
+    let speed = d.d1.norm();
+    let mut cap = feed * feed;
+    for a in 0..AXES {
+        if t[a] != 0.0 {
+            let v = limits.vel_max_mm_s[a] / t[a].abs();
+            cap = cap.min(v * v);
+        }
+    }
+    let kappa = n.norm();
+    if kappa > 0.0 {
+        cap = cap.min(8.0 * limits.chord_error_mm / (kappa * limits.period_s * limits.period_s));
+    }
+    Node {
+        s,
+        u,
+        m: if speed > 0.0 { 1.0 / speed } else { 0.0 },
+        k: if speed > 0.0 { -d.d1.dot(&d.d2) / (speed * speed * speed * speed) } else { 0.0 },
+        piece: index,
+        tan: [t.x, t.y, t.z],
+        curv: [n.x, n.y, n.z],
+        cap,
+    }
+}

@@ -1,0 +1,424 @@
+//! The sample-exact method (the default). Two stages.
+//!
+//! 1. The PID law itself, kd e' + kp e + ki ∫e = u (eq. 2 with e = X - x), integrated by RK4
+//!    with u = ((J xddot + B xdot) / rg + T_f^(omega)) / (ka kt) (eq. 12, 4, 5): u is never
+//!    differentiated, so a friction jump is a jump of e', not an impulse. The velocity is
+//!    linear between the samples' central differences and each reversal (xdot = 0) is placed
+//!    at its sub-sample instant, where the integration is split and friction changes branch.
+//! 2. The samples X_k are then corrected so that the sampled model (the twin's own
+//!    `servo::step`, X linear within each period, with the friction the reshaper is given)
+//!    answers x_k at every sample: iterative learning on the model, X += Q L (x - x_model),
+//!    where L is stage 1's linear inverse (no friction) applied to the residual and Q the
+//!    zero-phase [1/4 1/2 1/4] filter.
+//!
+//! Why not a one-step-ahead root solve of X_{k+1} (x(t_{k+1}) = x_{k+1}, sample by sample):
+//! it is exact but unstable for some shipped machines. With X linear within the period the
+//! sampled loop has, besides the images of the PID zeros (-1 and -99 1/s), a sampling zero
+//! near z = -1; its place is about -(1 + g'(0) dt / (3 g(0))), g the loop's impulse response.
+//! For the Test 1 machine it is near -0.977 (inside: the alternating mode decays by 2% a
+//! period) but for Test 2 near -1.016: a causal sample-by-sample inversion grows like
+//! 1.016^k (seen: 0.01 mm to 160 m within 1.4 s). The exact sample match of a non-minimum-
+//! phase sampled system needs a non-causal inverse; the learning iteration is one (it sees the
+//! whole section) and its Q filter leaves the Nyquist band, where the sampled loop has almost
+//! no gain, at the stage-1 values.
+//!
+//! Stiction is inside the model (it is the twin's). At the start of a section the first
+//! command slope breaks the axis away at once (the plan's acceleration needs more than the
+//! breakaway torque); at reversals the acceleration carries the drive torque through the
+//! band, so the axis does not stick; where the axis stands, the map X -> x is flat and the
+//! residual zero, so the iteration leaves those samples alone. Sticking decides the result
+//! only at the end of motion, handled by [`land`] (with [`root_near`] for flat stretches).
+//!
+//! What is left, 0.1 to 0.2 um on the butterfly after three model runs, sits at the plan's
+//! acceleration jumps and at the landing: a jump of u at a sub-sample instant needs a kink of
+//! X there, which a command linear between samples cannot have; meeting those samples exactly
+//! would take an alternating command, which Q leaves out on purpose.
+
+use super::kin::{sign, velocities};
+use super::tail::EndState;
+use crate::servo::{self, AxisModel, AxisState, Friction};
+
+/// RK4 sub-steps of stage 1 per period (per part, when a reversal splits it).
+const STAGE1_SUBSTEPS: usize = 2;
+
+/// Stage 1: the errors e(t_k) at the samples of `x` and the state at its last sample.
+pub(crate) fn pid_law(x: &[f64], dt: f64, m: &AxisModel, f: &dyn Friction) -> (Vec<f64>, EndState) {
+    let n = x.len();
+    let mut v = velocities(x, dt);
+    if n > 0 {
+        v[0] = 0.0; // the section starts at rest
+    }
+    let kakt = m.ka * m.kt;
+    let k_drive = m.rg * kakt;
+    let mut e = vec![0.0; n];
+    let (mut ek, mut ie) = (0.0, 0.0);
+    for k in 0..n.saturating_sub(1) {
+        let (v0, v1) = (v[k], v[k + 1]);
+        let acc = (v1 - v0) / dt;
+        let u = |tau: f64, dir: f64| {
+            let vt = v0 + acc * tau;
+            let tf = if dir == 0.0 { 0.0 } else { f.torque_branch(vt / m.rg, dir) };
+            (m.J * acc + m.B * vt) / k_drive + tf / kakt
+        };
+        let mut parts = [(0.0, dt, 0.0), (dt, dt, 0.0)];
+        if sign(v0) * sign(v1) < 0.0 {
+            let tr = dt * v0 / (v0 - v1);
+            parts = [(0.0, tr, sign(v0)), (tr, dt, sign(v1))];
+        } else {
+            parts[0].2 = if v0 != 0.0 { sign(v0) } else { sign(v1) };
+        }
+        for (t0, t1, dir) in parts {
+            if t1 <= t0 {
+                continue;
+            }
+            let h = (t1 - t0) / STAGE1_SUBSTEPS as f64;
+            let rhs = |tau: f64, e: f64, ie: f64| ((u(tau, dir) - m.kp * e - m.ki * ie) / m.kd, e);
+            for j in 0..STAGE1_SUBSTEPS {
+                let t = t0 + j as f64 * h;
+                let k1 = rhs(t, ek, ie);
+                let k2 = rhs(t + 0.5 * h, ek + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
+                let k3 = rhs(t + 0.5 * h, ek + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
+                let k4 = rhs(t + h, ek + h * k3.0, ie + h * k3.1);
+                ek += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+                ie += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+            }
+        }
+        e[k + 1] = ek;
+    }
+    (e, EndState { e: ek, ie })
+}
+
+/// The sampled model the reshaper inverts: the twin's `servo::step` with the reshaper's
+/// dynamics and friction.
+pub(crate) struct Sampled<'a> {
+    pub m: &'a AxisModel,
+    pub f: &'a dyn Friction,
+    pub dt: f64,
+    pub substeps: usize,
+}
+
+impl Sampled<'_> {
+    /// The model's state at every sample for the command `cmd`, from rest at `cmd[0]`.
+    fn simulate(&self, cmd: &[f64], states: &mut Vec<AxisState>) {
+        states.clear();
+        let Some(&first) = cmd.first() else {
+            return;
+        };
+        let mut s = AxisState::at_rest(first);
+        states.push(s);
+        for w in cmd.windows(2) {
+            servo::step(self.m, self.f, &mut s, w[0], w[1], self.dt, self.substeps);
+            states.push(s);
+        }
+    }
+
+    /// Position after one period from `s` with the command going from `x0` to `x1`.
+    fn reach(&self, s: &AxisState, x0: f64, x1: f64) -> f64 {
+        let mut s = *s;
+        servo::step(self.m, self.f, &mut s, x0, x1, self.dt, self.substeps);
+        s.x
+    }
+}
+/// Stage 1's linear inverse (no friction) of a desired correction `r` of the positions: the
+/// command correction whose response is `r`, smoothed by Q.
+fn learn(r: &[f64], dt: f64, m: &AxisModel, out: &mut Vec<f64>) {
+    let n = r.len();
+    let at = |k: isize| r[k.clamp(0, n as isize - 1) as usize];
+    let k_drive = m.rg * m.ka * m.kt;
+    let du: Vec<f64> = (0..n as isize)
+        .map(|k| {
+            let rv = (at(k + 1) - at(k - 1)) / (2.0 * dt);
+            let ra = (at(k + 1) - 2.0 * at(k) + at(k - 1)) / (dt * dt);
+            (m.J * ra + m.B * rv) / k_drive
+        })
+        .collect();
+    let mut de = vec![0.0; n];
+    let (mut e, mut ie) = (0.0, 0.0);
+    let h = dt / STAGE1_SUBSTEPS as f64;
+    for k in 0..n.saturating_sub(1) {
+        let slope = (du[k + 1] - du[k]) / dt;
+        let rhs = |tau: f64, e: f64, ie: f64| ((du[k] + slope * tau - m.kp * e - m.ki * ie) / m.kd, e);
+        for j in 0..STAGE1_SUBSTEPS {
+            let t = j as f64 * h;
+            let k1 = rhs(t, e, ie);
+            let k2 = rhs(t + 0.5 * h, e + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
+            let k3 = rhs(t + 0.5 * h, e + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
+            let k4 = rhs(t + h, e + h * k3.0, ie + h * k3.1);
+            e += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            ie += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+        }
+        de[k + 1] = e;
+    }
+    let raw: Vec<f64> = (0..n).map(|k| r[k] + de[k]).collect();
+    out.clear();
+    out.extend((0..n).map(|k| {
+        let prev = if k > 0 { raw[k - 1] } else { 0.0 };
+        let next = if k + 1 < n { raw[k + 1] } else { raw[k] };
+        0.25 * prev + 0.5 * raw[k] + 0.25 * next
+    }));
+}
+
+/// What the learning iteration reached.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Refinement {
+    /// Model simulations run.
+    pub iterations: usize,
+    /// Largest |x_k - x_model(t_k)| left, mm.
+    pub residual_mm: f64,
+}
+
+/// Stage 2: corrects `cmd` (from stage 1, `cmd[0]` = `x[0]`) in place until the model's
+/// response matches `x` at every sample within `tol_mm`, at most `max_iter` simulations, or
+/// until an iteration no longer improves it (the best command is kept). Returns the figures
+/// and the model's states at the samples for the kept command.
+pub(crate) fn refine(
+    x: &[f64],
+    cmd: &mut [f64],
+    model: &Sampled,
+    tol_mm: f64,
+    max_iter: usize,
+) -> (Refinement, Vec<AxisState>) {
+    let n = x.len();
+    let mut states = Vec::with_capacity(n);
+    let mut best_states = Vec::with_capacity(n);
+    let mut r = vec![0.0; n];
+    let mut delta = Vec::with_capacity(n);
+    let mut best = f64::INFINITY;
+    let mut best_cmd = cmd.to_vec();
+    let mut out = Refinement::default();
+    while out.iterations < max_iter.max(1) {
+        model.simulate(cmd, &mut states);
+        out.iterations += 1;
+        let mut worst = 0.0f64;
+        for k in 0..n {
+            r[k] = x[k] - states[k].x;
+            worst = worst.max(r[k].abs());
+        }
+        if worst < best {
+            best = worst;
+            best_cmd.copy_from_slice(cmd);
+            std::mem::swap(&mut states, &mut best_states);
+        } else {
+            break;
+        }
+        if worst < tol_mm || out.iterations >= max_iter {
+            break;
+        }
+        learn(&r, model.dt, model.m, &mut delta);
+        for k in 1..cmd.len() {
+            cmd[k] += delta[k];
+        }
+    }
+    cmd.copy_from_slice(&best_cmd);
+    out.residual_mm = best;
+    (out, best_states)
+}
+
+/// Samples before the end of motion that [`land`] solves one by one.
+pub(crate) const LANDING: usize = 6;
+
+/// The landing: the end of the motion, where the axis must stop and stick exactly at the
+/// end point (once stuck, nothing later moves it by a fraction of a micron).
+///
+/// The plan stops at a sub-sample instant with the deceleration still on, but the drive
+/// torque can only change its slope at a sample (X is linear within a period), and while it
+/// is beyond the breakaway torque a stopping axis does not stick: it reverses. Within the hold
+/// band the axis can only coast on friction, more gently than the plan decelerates. So the
+/// stop is moved to `m`, the first sample at the end point, and the axis is made to arrive
+/// there at rest: (X_{m-1}, X_m) solve x(t_m) = x_end and xdot(t_m) = 0 by Newton's method,
+/// at the cost of a small error at t_{m-1} (at most about acc dt^2 / 16, 0.2 um at
+/// 3000 mm/s^2 and 1 ms). Before that, X_k for the `LANDING` samples up to m - 2 are roots
+/// of x_model(t_k; X_k) = x_k, solved one step ahead (monotone in X_k: relative degree
+/// one) by a bracket and Illinois regula falsi to 1e-12 mm; over so few samples the sampling
+/// zero near -1 cannot grow. `states` (the model's, for `cmd`) is updated up to `m`.
+pub(crate) fn land(x: &[f64], cmd: &mut [f64], model: &Sampled, states: &mut [AxisState], m: usize) {
+    // A one-period motion (no plan makes one) keeps its stage-2 command.
+    if m < 2 || m >= x.len() {
+        return;
+    }
+    let step = |s: &AxisState, x0: f64, x1: f64| {
+        let mut s = *s;
+        servo::step(model.m, model.f, &mut s, x0, x1, model.dt, model.substeps);
+        s
+    };
+    for k in m.saturating_sub(LANDING).max(1)..m - 1 {
+        let s = states[k - 1];
+        let g = |xk: f64| model.reach(&s, cmd[k - 1], xk) - x[k];
+        let g0 = g(cmd[k]);
+        if g0.abs() > 1e-12 {
+            cmd[k] = root_near(&g, cmd[k], g0);
+        }
+        states[k] = step(&s, cmd[k - 1], cmd[k]);
+    }
+    let s0 = states[m - 2];
+    let x_end = x[m];
+    let dt = model.dt;
+    // Residual in mm: position and velocity times dt.
+    let resid = |p: [f64; 2]| {
+        let s1 = step(&s0, cmd[m - 2], p[0]);
+        let s2 = step(&s1, p[0], p[1]);
+        [s2.x - x_end, s2.v * dt]
+    };
+    let mut p = [cmd[m - 1], cmd[m]];
+    let mut r = resid(p);
+    let norm = |r: [f64; 2]| r[0].abs().max(r[1].abs());
+    for _ in 0..30 {
+        if norm(r) < 1e-12 {
+            break;
+        }
+        let h = 1e-7;
+        let ra = resid([p[0] + h, p[1]]);
+        let rb = resid([p[0], p[1] + h]);
+        let jac = [[(ra[0] - r[0]) / h, (rb[0] - r[0]) / h], [(ra[1] - r[1]) / h, (rb[1] - r[1]) / h]];
+        let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
+        if det == 0.0 || !det.is_finite() {
+            break;
+        }
+        let d = [(jac[1][1] * r[0] - jac[0][1] * r[1]) / det, (jac[0][0] * r[1] - jac[1][0] * r[0]) / det];
+        // Backtracking: stiction makes the map kinked near the solution.
+        let mut lambda = 1.0;
+        let mut improved = false;
+        while lambda > 1e-4 {
+            let q = [p[0] - lambda * d[0], p[1] - lambda * d[1]];
+            let rq = resid(q);
+            if norm(rq) < norm(r) {
+                (p, r, improved) = (q, rq, true);
+                break;
+            }
+            lambda *= 0.5;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (cmd[m - 1], cmd[m]) = (p[0], p[1]);
+    states[m - 1] = step(&s0, cmd[m - 2], cmd[m - 1]);
+    states[m] = step(&states[m - 1], cmd[m - 1], cmd[m]);
+}
+
+/// A root of the nondecreasing `g` near `x0` (g(x0) = g0 != 0): bracket by doubling steps
+/// away from x0 against the sign of g0, then Illinois regula falsi. Without a bracket within
+/// 1 m it returns x0.
+fn root_near(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64) -> f64 {
+    let dir = -g0.signum();
+    let (mut a, mut ga) = (x0, g0);
+    let mut step = g0.abs().max(1e-9);
+    let (mut b, mut gb) = (x0, g0);
+    let mut found = false;
+    while step < 1e3 {
+        b = x0 + dir * step;
+        gb = g(b);
+        if gb == 0.0 {
+            return b;
+        }
+        if gb.signum() != ga.signum() {
+            found = true;
+            break;
+        }
+        (a, ga) = (b, gb);
+        step *= 2.0;
+    }
+    if !found {
+        return x0;
+    }
+    let mut side = 0;
+    for _ in 0..100 {
+        let c = b - gb * (b - a) / (gb - ga);
+        let c = if c.is_finite() && (c - a) * (c - b) < 0.0 { c } else { 0.5 * (a + b) };
+        let gc = g(c);
+        if gc.abs() <= 1e-12 || (b - a).abs() <= 1e-14 {
+            return c;
+        }
+        if gc.signum() == gb.signum() {
+            (b, gb) = (c, gc);
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
+        } else {
+            (a, ga) = (c, gc);
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    if ga.abs() < gb.abs() { a } else { b }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::servo::NoFriction;
+
+    fn machine(j: f64, b: f64) -> AxisModel {
+        AxisModel { ka: 5.0, kt: 2.0, rg: 0.005, J: j, B: b, kp: 1000.0, ki: 1000.0, kd: 10.0 }
+    }
+
+    /// x = 10 (1 - cos 2 pi t) mm, sampled at 1 ms.
+    fn wave(n: usize) -> Vec<f64> {
+        (0..n).map(|k| 10.0 * (1.0 - (std::f64::consts::TAU * k as f64 * 1e-3).cos())).collect()
+    }
+
+    /// The causal sample-by-sample inversion of the linear loop (the model is linear in X_k
+    /// without friction, so two evaluations give the root): its largest |X - x|.
+    fn one_step_ahead(m: &AxisModel, x: &[f64]) -> f64 {
+        let model = Sampled { m, f: &NoFriction, dt: 1e-3, substeps: 4 };
+        let mut s = AxisState::at_rest(x[0]);
+        let mut prev = x[0];
+        let mut worst = 0.0f64;
+        for &target in &x[1..] {
+            let a = model.reach(&s, prev, 0.0);
+            let b = model.reach(&s, prev, 1.0);
+            let xk = (target - a) / (b - a);
+            servo::step(m, &NoFriction, &mut s, prev, xk, 1e-3, 4);
+            prev = xk;
+            worst = worst.max((xk - target).abs());
+            if !worst.is_finite() || worst > 1e3 {
+                break;
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn one_step_ahead_inversion_diverges_on_test2_but_not_on_test1() {
+        // The sampling zero near -1: inside for Test 1, outside for Test 2.
+        let x = wave(2000);
+        assert!(one_step_ahead(&machine(0.003, 0.006), &x) < 1.0);
+        assert!(one_step_ahead(&machine(0.01, 0.02), &x) > 100.0);
+    }
+
+    #[test]
+    fn refinement_meets_the_samples_of_a_linear_loop() {
+        for m in [machine(0.003, 0.006), machine(0.01, 0.02)] {
+            let x = wave(1001);
+            let model = Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 2 };
+            let (e, _) = pid_law(&x, 1e-3, &m, &NoFriction);
+            let mut cmd: Vec<f64> = x.iter().zip(&e).map(|(x, e)| x + e).collect();
+            let (r, _) = refine(&x, &mut cmd, &model, 1e-9, 6);
+            assert!(r.residual_mm < 2e-5, "{r:?}");
+            assert!(cmd.iter().zip(&x).all(|(c, x)| (c - x).abs() < 1.0));
+        }
+    }
+
+    #[test]
+    fn stage_one_alone_is_within_a_micron_on_a_smooth_wave() {
+        let m = machine(0.01, 0.02);
+        let x = wave(1001);
+        let (e, _) = pid_law(&x, 1e-3, &m, &NoFriction);
+        let cmd: Vec<f64> = x.iter().zip(&e).map(|(x, e)| x + e).collect();
+        let mut states = Vec::new();
+        Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 4 }.simulate(&cmd, &mut states);
+        let worst = states.iter().zip(&x).map(|(s, x)| (s.x - x).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-3, "{worst}");
+    }
+
+    #[test]
+    fn a_root_is_found_next_to_a_flat_stretch() {
+        // Flat (stuck) between -1 and 1, rising on both sides.
+        let g = |x: f64| if x > 1.0 { x - 1.0 } else if x < -1.0 { x + 1.0 } else { 0.0 } - 0.5;
+        let r = root_near(&g, 0.0, g(0.0));
+        assert!((r - 1.5).abs() < 1e-9, "{r}");
+    }
+}

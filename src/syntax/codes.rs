@@ -1,0 +1,149 @@
+//! The G and M codes of the dialect: modal group of each code and whether the front end
+//! supports it, rejects it as a feature the CAM post must expand, or does not know it.
+
+/// Modal groups of G codes (RS274/NGC numbering in the comments). Two codes of one group in
+/// one block are an error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GGroup {
+    /// 0: non-modal (G4, G10, G28, G30, G52, G53, G92...)
+    NonModal,
+    /// 1: motion
+    Motion,
+    /// 2: plane
+    Plane,
+    /// 3: distance mode
+    Distance,
+    /// 4: arc centre distance mode
+    ArcDistance,
+    /// 5: feed rate mode
+    FeedMode,
+    /// 6: units
+    Units,
+    /// 7: cutter radius compensation
+    CutterComp,
+    /// 8: tool length offset
+    ToolLength,
+    /// 10: canned cycle return mode
+    ReturnMode,
+    /// 12: coordinate system
+    CoordSystem,
+    /// 13: path control
+    PathControl,
+    /// 14: spindle speed mode
+    SpindleMode,
+    /// 15: lathe diameter/radius mode
+    LatheDiameter,
+    /// Fanuc polar coordinates G15/G16
+    Polar,
+    /// Fanuc coordinate rotation G68/G69
+    Rotation,
+    /// End of a LinuxCNC NURBS block (G5.3)
+    NurbsEnd,
+}
+
+impl GGroup {
+    pub fn name(self) -> &'static str {
+        match self {
+            GGroup::NonModal => "non-modal",
+            GGroup::Motion => "motion",
+            GGroup::Plane => "plane",
+            GGroup::Distance => "distance mode",
+            GGroup::ArcDistance => "arc distance mode",
+            GGroup::FeedMode => "feed rate mode",
+            GGroup::Units => "units",
+            GGroup::CutterComp => "cutter compensation",
+            GGroup::ToolLength => "tool length offset",
+            GGroup::ReturnMode => "canned cycle return mode",
+            GGroup::CoordSystem => "coordinate system",
+            GGroup::PathControl => "path control",
+            GGroup::SpindleMode => "spindle speed mode",
+            GGroup::LatheDiameter => "lathe diameter mode",
+            GGroup::Polar => "polar coordinates",
+            GGroup::Rotation => "coordinate rotation",
+            GGroup::NurbsEnd => "NURBS block end",
+        }
+    }
+}
+
+/// What the front end does with a code.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Support {
+    Supported,
+    /// Known but rejected: the feature it names (the CAM post must expand it).
+    Unsupported(&'static str),
+}
+
+/// Modal group and support of a G code given as value times 10 (`Word::code`); `None` for a
+/// code that is not in the dialect.
+pub fn g_code(code: u32) -> Option<(GGroup, Support)> {
+    use GGroup::*;
+    use Support::*;
+    let s = Supported;
+    Some(match code {
+        0 | 10 | 20 | 30 | 50 | 51 | 52 | 62 | 800 => (Motion, s),
+        53 => (NurbsEnd, s),
+        330 | 331 => (Motion, Unsupported("spindle-synchronized motion (threading)")),
+        382..=385 | 310 => (Motion, Unsupported("probing")),
+        730 | 740 | 810 | 820 | 830 | 840 | 841 | 850 | 860 | 870 | 880 | 881 | 890 => {
+            (Motion, Unsupported("canned cycles"))
+        }
+        760 => (Motion, Unsupported("the threading cycle")),
+        700 | 710 | 711 | 712 | 720 | 721 | 722 => (Motion, Unsupported("lathe cycles")),
+        40 | 100 | 280 | 281 | 300 | 301 | 520 | 530 | 920 | 921 | 922 | 923 => (NonModal, s),
+        170 | 180 | 190 => (Plane, s),
+        171 | 181 | 191 => (Plane, Unsupported("the UVW planes")),
+        900 | 910 => (Distance, s),
+        901 | 911 => (ArcDistance, s),
+        930 | 940 => (FeedMode, s),
+        950 => (FeedMode, Unsupported("feed per revolution")),
+        200 | 210 => (Units, s),
+        400 => (CutterComp, s),
+        410 | 411 | 420 | 421 => (CutterComp, Unsupported("cutter radius compensation")),
+        430 | 431 | 432 | 490 => (ToolLength, s),
+        980 | 990 => (ReturnMode, s),
+        540 | 550 | 560 | 570 | 580 | 590 | 591 | 592 | 593 => (CoordSystem, s),
+        610 | 611 | 640 => (PathControl, s),
+        960 | 970 => (SpindleMode, s),
+        80 => (LatheDiameter, s),
+        70 => (LatheDiameter, Unsupported("lathe diameter mode")),
+        150 => (Polar, s),
+        160 => (Polar, Unsupported("polar coordinates")),
+        690 => (Rotation, s),
+        680 => (Rotation, Unsupported("coordinate rotation")),
+        510 => (Rotation, Unsupported("scaling")),
+        _ => return None,
+    })
+}
+
+/// Modal group of an M code, for the one-per-group rule; `None` for codes outside the groups
+/// (user codes and the rest pass through unchecked).
+pub fn m_group(code: u32) -> Option<u8> {
+    Some(match code {
+        0 | 1 | 2 | 30 | 60 => 4,
+        6 | 61 => 6,
+        3..=5 => 7,
+        7..=9 => 8,
+        48..=53 => 9,
+        _ => return None,
+    })
+}
+
+/// Formats a G code (value times 10) as it is usually written: 1 -> "G1", 62 -> "G6.2".
+pub fn g_name(code: u32) -> String {
+    if code.is_multiple_of(10) { format!("G{}", code / 10) } else { format!("G{}.{}", code / 10, code % 10) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn groups() {
+        assert_eq!(g_code(10), Some((GGroup::Motion, Support::Supported)));
+        assert_eq!(g_code(62).map(|g| g.0), Some(GGroup::Motion));
+        assert!(matches!(g_code(810), Some((_, Support::Unsupported(_)))));
+        assert_eq!(g_code(1230), None);
+        assert_eq!(g_name(62), "G6.2");
+        assert_eq!(g_name(540), "G54");
+    }
+}

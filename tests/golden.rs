@@ -1,0 +1,169 @@
+//! Golden outputs: every samples/*.nc through the built binary with machines/paper-test1.toml
+//! and `--no-reshape`, diffed byte for byte against tests/golden/<name>.no-reshape.nc
+//! (`UPDATE_GOLDEN=1 cargo test --release --test golden` rewrites them; read the diff before
+//! committing). Each output is also checked as a dense program: per-axis second differences
+//! within the acceleration limit, path speed within the feed cap (both plus output rounding).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+const PERIOD_S: f64 = 1e-3;
+const ACC_MAX: f64 = 3000.0;
+const FEED_MAX: f64 = 150.0;
+/// Half a unit of the last written digit (decimals = 4), mm.
+const ROUNDING_MM: f64 = 0.5e-4;
+/// Outputs longer than this are kept as a digest and their first lines, not whole.
+const WHOLE_MAX_BYTES: usize = 1 << 20;
+const HEAD_LINES: usize = 400;
+
+fn samples() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(ROOT).join("samples"))
+        .map(|d| {
+            d.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "nc")).collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn post(sample: &Path) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_gcode-reshape"))
+        .arg("post")
+        .arg(sample)
+        .arg("--machine")
+        .arg(Path::new(ROOT).join("machines/paper-test1.toml"))
+        .arg("--no-reshape")
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The G1 positions of each G93 section of a dense program (mm, as paper-test1 writes; the
+/// increments of a G91 section summed from 0).
+fn dense_sections(text: &str) -> Vec<Vec<[Option<f64>; 3]>> {
+    let mut sections = Vec::new();
+    let mut cur: Option<Vec<[Option<f64>; 3]>> = None;
+    let mut incremental = false;
+    let mut sum = [0.0; 3];
+    for line in text.lines() {
+        match line {
+            "G93" => {
+                cur = Some(Vec::new());
+                sum = [0.0; 3];
+            }
+            "G94" => sections.extend(cur.take()),
+            l if l.starts_with("G1 ") => {
+                let mut p = [None; 3];
+                for w in l.split(' ').skip(1) {
+                    let a = match w.as_bytes()[0] {
+                        b'X' => 0,
+                        b'Y' => 1,
+                        b'Z' => 2,
+                        _ => continue,
+                    };
+                    let v: f64 = w[1..].parse().expect("a number");
+                    p[a] = Some(if incremental {
+                        sum[a] += v;
+                        sum[a]
+                    } else {
+                        v
+                    });
+                }
+                if let Some(c) = cur.as_mut() {
+                    c.push(p);
+                }
+            }
+            l => {
+                let code = |c: &str| l.split(|ch: char| !ch.is_ascii_alphanumeric()).any(|w| w == c);
+                if code("G91") {
+                    incremental = true;
+                } else if code("G90") {
+                    incremental = false;
+                }
+            }
+        }
+    }
+    sections.extend(cur);
+    sections
+}
+
+fn check_dense(name: &str, text: &str) {
+    for (i, s) in dense_sections(text).iter().enumerate() {
+        for a in 0..3 {
+            let x: Vec<f64> = s.iter().filter_map(|p| p[a]).collect();
+            if x.len() != s.len() {
+                continue;
+            }
+            for w in x.windows(3) {
+                let acc = (w[2] - 2.0 * w[1] + w[0]).abs() / (PERIOD_S * PERIOD_S);
+                let allowed = 1.01 * ACC_MAX + 4.0 * ROUNDING_MM / (PERIOD_S * PERIOD_S);
+                assert!(acc <= allowed, "{name}: section {i}, axis {a}: acceleration {acc} mm/s^2");
+            }
+        }
+        for w in s.windows(2) {
+            let d: f64 = (0..3).map(|a| (w[1][a].unwrap_or(0.0) - w[0][a].unwrap_or(0.0)).powi(2)).sum::<f64>().sqrt();
+            let allowed = 1.01 * FEED_MAX + 2.0 * 3f64.sqrt() * ROUNDING_MM / PERIOD_S;
+            assert!(d / PERIOD_S <= allowed, "{name}: section {i}: path speed {} mm/s", d / PERIOD_S);
+        }
+    }
+}
+
+/// A long output as its size, an FNV-1a hash of its bytes, and its first lines.
+fn digest(text: &str) -> String {
+    let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+    let head: String = text.split_inclusive('\n').take(HEAD_LINES).collect();
+    format!(
+        "(bytes {}, lines {}, fnv1a64 {hash:016x}; the first {HEAD_LINES} lines follow)\n{head}",
+        text.len(),
+        text.lines().count()
+    )
+}
+
+#[test]
+fn samples_match_their_golden_outputs() {
+    let update = std::env::var_os("UPDATE_GOLDEN").is_some();
+    let list = samples();
+    if list.is_empty() {
+        eprintln!("no samples/*.nc yet: nothing to compare");
+        return;
+    }
+    let mut failures = Vec::new();
+    for sample in &list {
+        let name = sample.file_stem().unwrap().to_string_lossy().into_owned();
+        let (ok, text, stderr) = post(sample);
+        assert!(ok, "{name}: post failed:\n{stderr}");
+        check_dense(&name, &text);
+        let (golden, text) = if text.len() > WHOLE_MAX_BYTES {
+            (Path::new(ROOT).join("tests/golden").join(format!("{name}.no-reshape.digest")), digest(&text))
+        } else {
+            (Path::new(ROOT).join("tests/golden").join(format!("{name}.no-reshape.nc")), text)
+        };
+        if update {
+            std::fs::write(&golden, &text).expect("write golden");
+            continue;
+        }
+        match std::fs::read_to_string(&golden) {
+            Ok(want) if want == text => {}
+            Ok(want) => {
+                let line = want.lines().zip(text.lines()).position(|(a, b)| a != b).map_or(0, |i| i + 1);
+                failures.push(format!("{name}: differs from {} at line {line}", golden.display()));
+            }
+            Err(_) => {
+                failures.push(format!("{name}: no golden output {} (run with UPDATE_GOLDEN=1)", golden.display()))
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn the_same_input_gives_the_same_bytes() {
+    if let Some(sample) = samples().first() {
+        assert_eq!(post(sample).1, post(sample).1);
+    }
+}

@@ -1,0 +1,336 @@
+//! The planner against its contract: limits at every sample (second differences of the
+//! samples against each axis's acceleration, first differences against feed and axis
+//! velocity), samples on the exact curve, chord error, corner blending, G93 timing, and the
+//! butterfly's cycle time against the time-optimal 3.094 s.
+
+#[path = "planner/butterfly.rs"]
+mod butterfly;
+
+use gcode_reshape::AXES;
+use gcode_reshape::diag::Span;
+use gcode_reshape::geometry::{Arc, Curve, Line, Plane, Vec3};
+use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
+use gcode_reshape::plan::{Limits, Trajectory, plan_section};
+
+fn paper_limits(corner_tolerance_mm: f64) -> Limits {
+    Limits {
+        period_s: 1e-3,
+        feed_max_mm_s: 150.0,
+        chord_error_mm: 0.001,
+        corner_tolerance_mm,
+        vel_max_mm_s: [150.0; AXES],
+        acc_max_mm_s2: [3000.0; AXES],
+        jerk_max_mm_s3: [None; AXES],
+    }
+}
+
+fn mv(curve: Curve, feed: Feed) -> Move {
+    Move { curve, feed, line: 1, span: Span::default() }
+}
+
+fn section(moves: Vec<Move>) -> Section {
+    let start = moves[0].curve.start_point();
+    Section {
+        start,
+        moves,
+        inline: Vec::new(),
+        output: OutputMode { inch: false, incremental: false, inverse_time: false, feed: None },
+    }
+}
+
+fn polyline(points: &[Vec3], mm_s: f64) -> Section {
+    section(points.windows(2).map(|w| mv(Curve::Line(Line { p0: w[0], p1: w[1] }), Feed::Rate { mm_s })).collect())
+}
+
+fn v(p: &[f64; AXES]) -> Vec3 {
+    Vec3::new(p[0], p[1], p[2])
+}
+
+/// Largest ratios of the sampled motion to the limits: (axis acceleration / acc_max,
+/// path speed / feed, axis speed / vel_max).
+#[allow(clippy::needless_range_loop)] // axis-indexed, as the limits are
+fn limit_ratios(t: &Trajectory, l: &Limits, feed: f64) -> (f64, f64, f64) {
+    let dt = t.period_s;
+    let (mut acc, mut speed, mut vel) = (0.0f64, 0.0f64, 0.0f64);
+    for w in t.points.windows(2) {
+        speed = speed.max((v(&w[1]) - v(&w[0])).norm() / dt / feed.min(l.feed_max_mm_s));
+        for a in 0..AXES {
+            vel = vel.max((w[1][a] - w[0][a]).abs() / dt / l.vel_max_mm_s[a]);
+        }
+    }
+    for w in t.points.windows(3) {
+        for a in 0..AXES {
+            acc = acc.max((w[2][a] - 2.0 * w[1][a] + w[0][a]).abs() / (dt * dt) / l.acc_max_mm_s2[a]);
+        }
+    }
+    (acc, speed, vel)
+}
+
+fn assert_limits(t: &Trajectory, l: &Limits, feed: f64) {
+    let (acc, speed, vel) = limit_ratios(t, l, feed);
+    assert!(acc <= 1.01, "axis acceleration {acc} of the limit");
+    assert!(speed <= 1.01, "path speed {speed} of the feed");
+    assert!(vel <= 1.01, "axis speed {vel} of the limit");
+}
+
+fn assert_rest_to_rest(t: &Trajectory, start: Vec3, end: Vec3) {
+    assert_eq!(v(&t.points[0]), start);
+    assert_eq!(v(t.points.last().unwrap()), end);
+    let n = t.points.len();
+    assert!((v(&t.points[1]) - start).norm() < 0.5 * 3000.0 * 1e-6 * 2.0, "starts from rest");
+    assert!((v(&t.points[n - 2]) - end).norm() < 0.5 * 3000.0 * 1e-6 * 2.0, "ends at rest");
+}
+
+/// The parameter of the point of `curve` nearest `p`, searched near `u_prev` onwards.
+fn project(curve: &Curve, p: Vec3, u_prev: f64, window: f64) -> (f64, f64) {
+    let (a, b) = curve.domain();
+    let (mut best_u, mut best_d) = (u_prev, f64::INFINITY);
+    for i in 0..=64 {
+        let u = (u_prev + window * i as f64 / 64.0).min(b).max(a);
+        let d = (curve.point(u) - p).norm();
+        if d < best_d {
+            (best_u, best_d) = (u, d);
+        }
+    }
+    let mut u = best_u;
+    for _ in 0..30 {
+        let d = curve.derivs(u);
+        let r = d.p - p;
+        let f = r.dot(&d.d1);
+        let fp = d.d1.norm_squared() + r.dot(&d.d2);
+        if fp <= 0.0 {
+            break;
+        }
+        u = (u - f / fp).clamp(a, b);
+    }
+    (u, (curve.point(u) - p).norm().min(best_d))
+}
+
+/// Every sample on the curve within `tol`, every chord within `chord` of the curve.
+fn assert_on_curve(t: &Trajectory, curve: &Curve, window: f64, tol: f64, chord: f64) {
+    let (a, _) = curve.domain();
+    let mut us = Vec::with_capacity(t.points.len());
+    let mut u = a;
+    for p in &t.points {
+        let (u1, d) = project(curve, v(p), u, window);
+        assert!(d <= tol, "sample {p:?} is {d} mm off the curve");
+        us.push(u1);
+        u = u1;
+    }
+    let mut worst = 0.0f64;
+    for (k, w) in t.points.windows(2).enumerate() {
+        let (p0, p1) = (v(&w[0]), v(&w[1]));
+        let seg = p1 - p0;
+        for i in 1..8 {
+            let q = curve.point(us[k] + (us[k + 1] - us[k]) * i as f64 / 8.0);
+            let x =
+                if seg.norm_squared() > 0.0 { ((q - p0).dot(&seg) / seg.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            worst = worst.max((q - (p0 + seg * x)).norm());
+        }
+    }
+    assert!(worst <= chord, "chord error {worst} mm");
+}
+
+#[test]
+fn butterfly_is_near_time_optimal_and_within_limits() {
+    let l = paper_limits(0.0);
+    let curve = Curve::Nurbs(butterfly::nurbs());
+    let s = section(vec![mv(curve.clone(), Feed::Rate { mm_s: 150.0 })]);
+    let t = plan_section(&s, &l).unwrap();
+    let time = (t.points.len() - 1) as f64 * t.period_s;
+    eprintln!("butterfly: {time:.3} s against the time-optimal 3.094 s, limits {:?}", limit_ratios(&t, &l, 150.0));
+    assert!(time <= 3.094 * 1.05, "cycle time {time} s");
+    assert!(time >= 3.094 * 0.995, "cycle time {time} s beats the optimum: a limit is broken");
+    assert_limits(&t, &l, 150.0);
+    assert_rest_to_rest(&t, curve.start_point(), curve.end_point());
+    assert_on_curve(&t, &curve, 0.01, 1e-7, 0.001 + 1e-9);
+    assert_eq!(t.move_end_sample, vec![t.points.len() - 1]);
+}
+
+#[test]
+fn helix_samples_lie_on_it() {
+    let l = paper_limits(0.0);
+    let arc = Arc {
+        plane: Plane::XY,
+        center: [10.0, 0.0],
+        r0: 5.0,
+        r1: 5.0,
+        theta0: 0.0,
+        sweep: -4.0 * std::f64::consts::PI,
+        start: Vec3::new(15.0, 0.0, 0.0),
+        end: Vec3::new(15.0, 0.0, -2.0),
+    };
+    let curve = Curve::Arc(arc);
+    let t = plan_section(&section(vec![mv(curve.clone(), Feed::Rate { mm_s: 100.0 })]), &l).unwrap();
+    assert_limits(&t, &l, 100.0);
+    assert_rest_to_rest(&t, curve.start_point(), curve.end_point());
+    for p in &t.points {
+        assert!(((p[0] - 10.0).hypot(p[1]) - 5.0).abs() < 1e-7);
+    }
+    assert_on_curve(&t, &curve, 0.01, 1e-7, 0.001 + 1e-9);
+    // The centripetal limit of a 5 mm radius: v^2 / r <= 3000 mm/s^2 per axis, so about 122 mm/s
+    // at most; 100 mm/s is reached: 2 turns of 31.4 mm plus the ramps take about 0.7 s.
+    let time = (t.points.len() - 1) as f64 * 1e-3;
+    assert!(time < 0.70, "{time}");
+}
+
+#[test]
+fn corners_stop_exactly_without_tolerance() {
+    let l = paper_limits(0.0);
+    let pts =
+        [Vec3::new(0.0, 0.0, 0.0), Vec3::new(10.0, 0.0, 0.0), Vec3::new(10.0, 10.0, 0.0), Vec3::new(0.0, 10.0, 0.0)];
+    let t = plan_section(&polyline(&pts, 150.0), &l).unwrap();
+    assert_limits(&t, &l, 150.0);
+    assert_rest_to_rest(&t, pts[0], pts[3]);
+    for (j, c) in pts[1..].iter().enumerate() {
+        let k = t.move_end_sample[j];
+        assert!((v(&t.points[k]) - c).norm() < 2e-3, "move {j} ends near its corner");
+        // Exact stop: the samples around the corner are within a sample's stroke of it.
+        assert!((v(&t.points[k - 1]) - c).norm() < 2e-3);
+    }
+    // Each 10 mm edge from rest to rest: a triangle profile of 2 sqrt(10 / 3000) = 0.115 s.
+    let time = (t.points.len() - 1) as f64 * 1e-3;
+    assert!((time - 3.0 * 2.0 * (10.0f64 / 3000.0).sqrt()).abs() < 0.01, "{time}");
+}
+
+/// A CAM-like raster: 0.1 mm G1 steps over a wavy surface, with turns at the ends of rows.
+fn raster(rows: usize, row_mm: f64) -> Vec<Vec3> {
+    let mut pts = Vec::new();
+    for r in 0..rows {
+        let y = r as f64 * 0.5;
+        let n = (row_mm / 0.1).round() as usize;
+        for i in 0..=n {
+            let i = if r % 2 == 0 { i } else { n - i };
+            let x = i as f64 * 0.1;
+            pts.push(Vec3::new(x, y, 0.5 * (x * 0.3).sin() * (y * 0.2).cos()));
+        }
+    }
+    pts
+}
+
+fn distance_to_polyline(p: Vec3, pts: &[Vec3]) -> f64 {
+    pts.windows(2)
+        .map(|w| {
+            let seg = w[1] - w[0];
+            let x = ((p - w[0]).dot(&seg) / seg.norm_squared()).clamp(0.0, 1.0);
+            (p - (w[0] + seg * x)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn dense_raster_is_blended_within_tolerance_and_runs_at_speed() {
+    let l = paper_limits(0.01);
+    let pts = raster(3, 30.0);
+    let t = plan_section(&polyline(&pts, 100.0), &l).unwrap();
+    assert_limits(&t, &l, 100.0);
+    assert_rest_to_rest(&t, pts[0], *pts.last().unwrap());
+    for p in &t.points {
+        let d = distance_to_polyline(v(p), &pts);
+        assert!(d <= 0.01 + 1e-9, "{d}");
+    }
+    // Three 30 mm rows at up to 100 mm/s: well under a second, where stopping at every step
+    // would take 900 * 2 sqrt(0.1 / 3000) = 10 s.
+    let time = (t.points.len() - 1) as f64 * 1e-3;
+    assert!(time < 1.5, "{time}");
+    let mut ends = t.move_end_sample.clone();
+    ends.dedup();
+    assert!(t.move_end_sample.windows(2).all(|w| w[0] <= w[1]));
+}
+
+#[test]
+fn inverse_time_blocks_keep_their_durations() {
+    let l = paper_limits(0.0);
+    // A dense program: 1 ms blocks along a circle at 100 mm/s, starting at speed (as a dense
+    // program's blocks do: they are the samples of some motion).
+    let pts: Vec<Vec3> = (0..=300)
+        .map(|k| {
+            let th = 0.02 * k as f64;
+            Vec3::new(5.0 * th.cos(), 5.0 * th.sin(), 0.0)
+        })
+        .collect();
+    let moves: Vec<Move> = pts
+        .windows(2)
+        .map(|w| mv(Curve::Line(Line { p0: w[0], p1: w[1] }), Feed::InverseTime { duration_s: 1e-3 }))
+        .collect();
+    let t = plan_section(&section(moves), &l).unwrap();
+    assert_eq!(t.points.len(), pts.len());
+    for (p, q) in t.points.iter().zip(&pts) {
+        assert_eq!(v(p), *q);
+    }
+    assert_eq!(t.move_end_sample, (1..pts.len()).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_move_on_a_missing_axis_is_refused() {
+    let mut l = paper_limits(0.0);
+    l.acc_max_mm_s2[2] = 0.0;
+    l.vel_max_mm_s[2] = 0.0;
+    let s = polyline(&[Vec3::zeros(), Vec3::new(1.0, 0.0, 1.0)], 10.0);
+    let e = plan_section(&s, &l).unwrap_err();
+    assert!(e.message.contains("Z"), "{}", e.message);
+}
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn point() -> impl Strategy<Value = Vec3> {
+        (-20.0..20.0f64, -20.0..20.0f64, -2.0..2.0f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    proptest! {
+        // A fixed seed: the same cases on every run.
+        #![proptest_config(ProptestConfig {
+            cases: 48,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(20261213),
+            ..ProptestConfig::default()
+        })]
+
+        /// Any polyline, with or without blending, keeps every limit and ends where it should.
+        #[test]
+        fn a_polyline_never_exceeds_a_limit(
+            pts in proptest::collection::vec(point(), 2..7),
+            feed in 5.0..200.0f64,
+            blend in proptest::bool::ANY,
+        ) {
+            let l = paper_limits(if blend { 0.02 } else { 0.0 });
+            let s = polyline(&pts, feed);
+            let t = plan_section(&s, &l).unwrap();
+            assert_limits(&t, &l, feed);
+            prop_assert_eq!(v(t.points.last().unwrap()), *pts.last().unwrap());
+            prop_assert!(t.move_end_sample.windows(2).all(|w| w[0] <= w[1]));
+            if !blend {
+                for p in &t.points {
+                    prop_assert!(distance_to_polyline(v(p), &pts) < 1e-9);
+                }
+            }
+        }
+
+        /// Arcs of any radius and sweep in any plane, joined to lines.
+        #[test]
+        fn an_arc_never_exceeds_a_limit(
+            r in 0.05..30.0f64,
+            sweep in -7.0..7.0f64,
+            dw in -3.0..3.0f64,
+            plane in 0..3usize,
+            feed in 5.0..200.0f64,
+        ) {
+            let plane = [Plane::XY, Plane::ZX, Plane::YZ][plane];
+            let (iu, iv, iw) = plane.axes();
+            let mut start = Vec3::zeros();
+            start[iu] = r;
+            let mut end = Vec3::zeros();
+            end[iu] = r * sweep.cos();
+            end[iv] = r * sweep.sin();
+            end[iw] = dw;
+            let arc = Curve::Arc(Arc { plane, center: [0.0, 0.0], r0: r, r1: r, theta0: 0.0, sweep, start, end });
+            let lead = Curve::Line(Line { p0: start + Vec3::new(1.0, 2.0, 0.5), p1: start });
+            let s = section(vec![mv(lead, Feed::Rate { mm_s: feed }), mv(arc.clone(), Feed::Rate { mm_s: feed })]);
+            let l = paper_limits(0.0);
+            let t = plan_section(&s, &l).unwrap();
+            assert_limits(&t, &l, feed);
+            prop_assert_eq!(v(t.points.last().unwrap()), end);
+        }
+    }
+}
