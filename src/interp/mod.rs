@@ -166,6 +166,14 @@ mod tests {
     }
 
     #[test]
+    fn zero_length_moves_keep_their_time_only_under_inverse_time() {
+        check(
+            "G0 X0 Y0\nG93 G1 X1 F60000\nX1 F60000\nX2 F60000\nG94 G1 X2 F600\nX3\nM30\n",
+            "P1 G0 X0 Y0\nP2 G93   \nS (0,0,0) -> (3,0,0) moves=4 inline=[(2, \"G94   \")] inch=false inc=false g93=true f=Some(600.0)\nP7 M30",
+        );
+    }
+
+    #[test]
     fn arcs_and_splines() {
         let (t, d) = run("G0 X0 Y0 Z0\nG3 X0 Y0 I5 Z-2 P2 F100\nG5 X10 Y0 I2 J2 P-2 Q2\nG5.1 X20 Y0 I5 J5\nM2\n");
         assert!(!crate::diag::has_errors(&d), "{d:?}");

@@ -600,8 +600,11 @@ impl<'a> Interp<'a> {
                 let feed = self.feed(w, b.span, motion)?;
                 self.check_known(b.span, self.moved_axes(w, motion));
                 self.set_known(w);
+                // A zero-length move under G93 is a dwell of its programmed duration (a dense
+                // program repeats a point while an axis holds still): it keeps its block.
+                let timed = matches!(feed, Feed::InverseTime { .. });
                 let zero = matches!(&curve, Curve::Line(l) if l.p0 == l.p1);
-                if !zero {
+                if !zero || timed {
                     e.mv = Some(Move { curve, feed, line: b.line, span: b.span });
                 }
             }

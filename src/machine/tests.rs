@@ -229,3 +229,11 @@ fn axes() {
         &["13:1: `travel_mm` must be [min, max] with min < max, found [5, -5]"],
     );
 }
+
+#[test]
+fn jerk_limit_is_refused_not_ignored() {
+    check(
+        &edit("acc_max_mm_s2 = 3000.0\n", "acc_max_mm_s2 = 3000.0\njerk_max_mm_s3 = 1e5\n"),
+        &["14:1: `jerk_max_mm_s3` is not honoured by the planner yet (no jerk-limited profiles)"],
+    );
+}

@@ -80,6 +80,7 @@ fn error_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, s: &Serie
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .label_font((FONT, 12))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
@@ -117,6 +118,7 @@ fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &Corn
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .label_font((FONT, 12))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
@@ -157,6 +159,7 @@ fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &Corn
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .label_font((FONT, 12))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
