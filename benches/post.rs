@@ -1,11 +1,29 @@
-//! Benchmark of the post stage (criterion). Reshape: samples per second of `reshape_axis` on
-//! a reversal-rich, time-optimal-like axis motion (150 mm/s, 3000 mm/s^2, 1 ms), both
-//! methods, Test 1 machine with its Stribeck friction as the learned one, and the exact method
-//! with the shipped profile's trained SNN.
+//! Benchmarks of `post` (criterion), stage by stage and end to end, on the butterfly
+//! (samples/butterfly.nc, one NURBS, paper-test1) and on a CAM raster of 120,000 G1 steps of
+//! 0.1 mm in four depth passes (benches/raster.rs, machines/cam-3axis.toml, blended corners).
+//! Throughput is in dense samples (periods) per second for every stage but the front end
+//! (bytes of program text). Also the reshaper alone: `reshape_axis` on a reversal-rich,
+//! time-optimal-like axis motion (150 mm/s, 3000 mm/s^2, 1 ms), both methods, Test 1 machine
+//! with its Stribeck friction as the learned one, and the exact method with the shipped
+//! profile's trained SNN.
+//!
+//! `cargo bench --bench post -- --warm-up-time 1 --measurement-time 3`.
+//! `GCODE_RESHAPE_RASTER=FILE cargo bench --bench post` writes the raster program to FILE and
+//! runs nothing (for timing the binary on it).
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use gcode_reshape::reshape::{AxisDrive, Method, reshape_axis};
-use gcode_reshape::servo::{AxisModel, Stribeck};
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group};
+use gcode_reshape::emit::{self, Dense};
+use gcode_reshape::interp::{self, Item, Section};
+use gcode_reshape::machine::{self, Profile};
+use gcode_reshape::pipeline::front_end;
+use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
+use gcode_reshape::plan::{Trajectory, plan_section};
+use gcode_reshape::reshape::{AxisDrive, Method, merge_axes, reshape_axis};
+use gcode_reshape::servo::{AxisModel, Friction, Stribeck};
+
+mod raster;
 
 const DT: f64 = 1e-3;
 
@@ -36,7 +54,95 @@ fn motion(reversals: usize) -> Vec<f64> {
         .collect()
 }
 
-fn bench(c: &mut Criterion) {
+/// A job to bench: its name, text and profile.
+struct Job {
+    name: &'static str,
+    src: String,
+    profile: Profile,
+}
+
+fn jobs() -> Vec<Job> {
+    let profile = |text: &str| machine::load(text).expect("shipped profile");
+    vec![
+        Job {
+            name: "butterfly",
+            src: include_str!("../samples/butterfly.nc").to_string(),
+            profile: profile(include_str!("../machines/paper-test1.toml")),
+        },
+        Job {
+            name: "raster-120k",
+            src: raster::program(4, 50),
+            profile: profile(include_str!("../machines/cam-3axis.toml")),
+        },
+    ]
+}
+
+fn sections(items: &[Item]) -> Vec<&Section> {
+    items.iter().filter_map(|i| if let Item::Section(s) = i { Some(s) } else { None }).collect()
+}
+
+/// The reshaped command of a section with the profile's trained friction, axis by axis.
+fn reshape(t: &Trajectory, profile: &Profile) -> Vec<[f64; gcode_reshape::AXES]> {
+    let moved = t.moved_axes();
+    let cols: Vec<Vec<f64>> = (0..gcode_reshape::AXES)
+        .map(|a| {
+            let x = t.axis(a);
+            match (&profile.axes[a], moved[a]) {
+                (Some(ax), true) => {
+                    let friction: &dyn Friction = ax.friction.as_ref().expect("trained profile");
+                    reshape_axis(&x, t.period_s, &AxisDrive { model: ax.model, friction }, Method::Exact)
+                }
+                _ => x,
+            }
+        })
+        .collect();
+    merge_axes(&cols)
+}
+
+fn stages(c: &mut Criterion) {
+    let interp_options = interp::Options::default();
+    for job in jobs() {
+        let (toolpath, _) = front_end(&job.src, &interp_options);
+        let limits = job.profile.limits();
+        let secs = sections(&toolpath.items);
+        let plans: Vec<Trajectory> = secs.iter().map(|s| plan_section(s, &limits).expect("plans")).collect();
+        let samples: usize = plans.iter().map(|t| t.points.len()).sum();
+        let commands: Vec<_> = plans.iter().map(|t| reshape(t, &job.profile)).collect();
+        let written: usize = commands.iter().map(Vec::len).sum();
+        let mut g = c.benchmark_group(format!("post/{}", job.name));
+        if job.src.len() > 1_000_000 {
+            g.sample_size(10);
+        }
+        g.throughput(Throughput::Bytes(job.src.len() as u64));
+        g.bench_function("parse+interpret", |b| b.iter(|| front_end(black_box(&job.src), &interp_options)));
+        g.throughput(Throughput::Elements(samples as u64));
+        g.bench_function("plan", |b| {
+            b.iter(|| secs.iter().map(|s| plan_section(black_box(s), &limits).expect("plans")).collect::<Vec<_>>())
+        });
+        g.bench_function("reshape", |b| {
+            b.iter(|| plans.iter().map(|t| reshape(black_box(t), &job.profile)).collect::<Vec<_>>())
+        });
+        g.throughput(Throughput::Elements(written as u64));
+        let format = emit::Format {
+            machine: job.profile.name.clone(),
+            period_ms: job.profile.period_ms,
+            decimals: job.profile.decimals,
+        };
+        let dense: Vec<Dense> = commands
+            .iter()
+            .zip(&plans)
+            .map(|(c, t)| Dense { command: c, move_end_sample: &t.move_end_sample })
+            .collect();
+        g.bench_function("emit", |b| b.iter(|| emit::program(black_box(&toolpath), &dense, &format)));
+        let options = PostOptions::default();
+        g.bench_function("post", |b| {
+            b.iter(|| post_with(black_box(&job.src), &job.profile, &options, Keep::Nothing, &mut |_, _| {}).unwrap())
+        });
+        g.finish();
+    }
+}
+
+fn reshape_axis_bench(c: &mut Criterion) {
     let model = AxisModel { ka: 5.0, kt: 2.0, rg: 0.005, J: 0.003, B: 0.006, kp: 1000.0, ki: 1000.0, kd: 10.0 };
     let friction = Stribeck { fc: 500.0, fs: 100.0, fv: 0.05, ws: 1000.0 };
     let drive = AxisDrive { model, friction: &friction };
@@ -56,5 +162,13 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+criterion_group!(benches, stages, reshape_axis_bench);
+
+fn main() {
+    if let Some(path) = std::env::var_os("GCODE_RESHAPE_RASTER") {
+        std::fs::write(&path, raster::program(4, 50)).expect("writes the raster program");
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -1,11 +1,23 @@
 //! Golden outputs: every samples/*.nc through the built binary with machines/paper-test1.toml
-//! and `--no-reshape`, diffed byte for byte against tests/golden/<name>.no-reshape.nc
-//! (`UPDATE_GOLDEN=1 cargo test --release --test golden` rewrites them; read the diff before
-//! committing). Each output is also checked as a dense program: per-axis second differences
-//! within the acceleration limit, path speed within the feed cap (both plus output rounding).
+//! and `--no-reshape`, diffed byte for byte against tests/golden/<name>.no-reshape.nc, and
+//! reshaped with the shipped trained profiles, against tests/golden/<name>.<machine>.nc
+//! (paper-test1 for every sample, paper-test2 for the butterfly); outputs over 1 MB are kept as
+//! a digest (`UPDATE_GOLDEN=1 cargo test --release --test golden` rewrites them all; read the
+//! diff before committing). Each `--no-reshape` output is also checked as a dense program:
+//! per-axis second differences within the acceleration limit, path speed within the feed cap
+//! (both plus output rounding). Each reshaped output is checked against it: the same blocks
+//! other than G1 in the same order (passthrough, the G93/G94 framing), every section at least
+//! as long and ending on exactly the same point; and it parses back with no diagnostic, into
+//! sections whose planned samples are its G1 blocks one per period.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use gcode_reshape::AXES;
+use gcode_reshape::interp::{Item, Options};
+use gcode_reshape::machine;
+use gcode_reshape::pipeline::front_end;
+use gcode_reshape::plan;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 const PERIOD_S: f64 = 1e-3;
@@ -28,12 +40,16 @@ fn samples() -> Vec<PathBuf> {
 }
 
 fn post(sample: &Path) -> (bool, String, String) {
+    post_with(sample, "paper-test1", &["--no-reshape"])
+}
+
+fn post_with(sample: &Path, machine: &str, extra: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_gcode-reshape"))
         .arg("post")
         .arg(sample)
         .arg("--machine")
-        .arg(Path::new(ROOT).join("machines/paper-test1.toml"))
-        .arg("--no-reshape")
+        .arg(Path::new(ROOT).join(format!("machines/{machine}.toml")))
+        .args(extra)
         .output()
         .expect("the binary runs");
     (
@@ -124,9 +140,31 @@ fn digest(text: &str) -> String {
     )
 }
 
+/// Compares an output with its golden file (or writes it under UPDATE_GOLDEN); a difference
+/// is pushed to `failures`.
+fn compare(name: &str, kind: &str, text: String, failures: &mut Vec<String>) {
+    let dir = Path::new(ROOT).join("tests/golden");
+    let (golden, text) = if text.len() > WHOLE_MAX_BYTES {
+        (dir.join(format!("{name}.{kind}.digest")), digest(&text))
+    } else {
+        (dir.join(format!("{name}.{kind}.nc")), text)
+    };
+    if std::env::var_os("UPDATE_GOLDEN").is_some() {
+        std::fs::write(&golden, &text).expect("write golden");
+        return;
+    }
+    match std::fs::read_to_string(&golden) {
+        Ok(want) if want == text => {}
+        Ok(want) => {
+            let line = want.lines().zip(text.lines()).position(|(a, b)| a != b).map_or(0, |i| i + 1);
+            failures.push(format!("{name}: differs from {} at line {line}", golden.display()));
+        }
+        Err(_) => failures.push(format!("{name}: no golden output {} (run with UPDATE_GOLDEN=1)", golden.display())),
+    }
+}
+
 #[test]
 fn samples_match_their_golden_outputs() {
-    let update = std::env::var_os("UPDATE_GOLDEN").is_some();
     let list = samples();
     if list.is_empty() {
         eprintln!("no samples/*.nc yet: nothing to compare");
@@ -135,30 +173,85 @@ fn samples_match_their_golden_outputs() {
     let mut failures = Vec::new();
     for sample in &list {
         let name = sample.file_stem().unwrap().to_string_lossy().into_owned();
-        let (ok, text, stderr) = post(sample);
+        let (ok, plain, stderr) = post(sample);
         assert!(ok, "{name}: post failed:\n{stderr}");
-        check_dense(&name, &text);
-        let (golden, text) = if text.len() > WHOLE_MAX_BYTES {
-            (Path::new(ROOT).join("tests/golden").join(format!("{name}.no-reshape.digest")), digest(&text))
-        } else {
-            (Path::new(ROOT).join("tests/golden").join(format!("{name}.no-reshape.nc")), text)
-        };
-        if update {
-            std::fs::write(&golden, &text).expect("write golden");
-            continue;
+        check_dense(&name, &plain);
+        let mut machines = vec!["paper-test1"];
+        if name == "butterfly" {
+            machines.push("paper-test2");
         }
-        match std::fs::read_to_string(&golden) {
-            Ok(want) if want == text => {}
-            Ok(want) => {
-                let line = want.lines().zip(text.lines()).position(|(a, b)| a != b).map_or(0, |i| i + 1);
-                failures.push(format!("{name}: differs from {} at line {line}", golden.display()));
-            }
-            Err(_) => {
-                failures.push(format!("{name}: no golden output {} (run with UPDATE_GOLDEN=1)", golden.display()))
-            }
+        for m in machines {
+            let (ok, shaped, stderr) = post_with(sample, m, &[]);
+            assert!(ok, "{name}: post --machine {m} failed:\n{stderr}");
+            check_reshaped(&format!("{name} on {m}"), &shaped, &plain);
+            check_parses_back(&format!("{name} on {m}"), &shaped, m);
+            compare(&name, m, shaped, &mut failures);
         }
+        compare(&name, "no-reshape", plain, &mut failures);
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The lines of a dense program other than its G1 blocks and its header comment, each with the
+/// number of G1 blocks before it in its G93 section (inline passthrough), or None outside one.
+fn frame(text: &str) -> Vec<(&str, Option<usize>)> {
+    let mut in_section: Option<usize> = None;
+    let mut out = Vec::new();
+    for l in text.lines().skip(1) {
+        match l {
+            l if l.starts_with("G1 ") => {
+                if let Some(n) = in_section.as_mut() {
+                    *n += 1;
+                }
+                continue;
+            }
+            "G93" => in_section = Some(0),
+            "G94" => in_section = None,
+            _ => {}
+        }
+        out.push((l, in_section));
+    }
+    out
+}
+
+/// A reshaped output against the `--no-reshape` one of the same program: the same framing
+/// and passthrough, each section at least as long, ending on the same point exactly.
+fn check_reshaped(name: &str, shaped: &str, plain: &str) {
+    // The header is the first line, or the second after a leading `%` tape marker.
+    let header = shaped.strip_prefix("%\n").unwrap_or(shaped);
+    assert!(header.starts_with("(gcode-reshape "), "{name}: header");
+    assert_eq!(frame(shaped), frame(plain), "{name}: blocks other than G1 differ, or inline ones moved");
+    let (s, p) = (dense_sections(shaped), dense_sections(plain));
+    assert_eq!(s.len(), p.len(), "{name}: sections");
+    for (i, (s, p)) in s.iter().zip(&p).enumerate() {
+        assert!(s.len() >= p.len(), "{name}: section {i} is shorter reshaped ({} < {})", s.len(), p.len());
+        let (end_s, end_p) = (s.last().unwrap(), p.last().unwrap());
+        for a in 0..3 {
+            let (x, y) = (end_s[a].unwrap_or(0.0), end_p[a].unwrap_or(0.0));
+            assert!((x - y).abs() < 1e-9, "{name}: section {i} ends at {end_s:?}, the program at {end_p:?}");
+        }
+    }
+}
+
+/// A dense output read back: no diagnostic, and each section planned gives one sample per G1
+/// block, on the block's end point (a zero-length block, where the command holds still, keeps
+/// its period).
+fn check_parses_back(name: &str, text: &str, machine: &str) {
+    let (toolpath, diags) = front_end(text, &Options::default());
+    assert!(diags.is_empty(), "{name}: {diags:?}");
+    let src = std::fs::read_to_string(Path::new(ROOT).join(format!("machines/{machine}.toml"))).unwrap();
+    let limits = machine::load(&src).unwrap().limits();
+    let sections: Vec<_> =
+        toolpath.items.iter().filter_map(|i| if let Item::Section(s) = i { Some(s) } else { None }).collect();
+    let dense = dense_sections(text);
+    assert_eq!(sections.len(), dense.len(), "{name}: sections read back");
+    for (i, (s, d)) in sections.iter().zip(&dense).enumerate() {
+        assert_eq!(s.moves.len(), d.len(), "{name}: section {i}: moves read back");
+        let t = plan::plan_section(s, &limits).unwrap();
+        assert_eq!(t.points.len() - 1, d.len(), "{name}: section {i}: periods of the planned blocks");
+        let end: Vec<[f64; AXES]> = s.moves.iter().map(|m| m.curve.end_point().into()).collect();
+        assert_eq!(t.points[1..], end[..], "{name}: section {i}: samples on the block ends");
+    }
 }
 
 #[test]

@@ -66,8 +66,8 @@ fn table_and_log_are_deterministic_and_parse_back() {
 
 #[test]
 fn a_dense_g93_program_runs_with_its_own_timing() {
-    // Write the planned command of a line as one G93 block per period: the same motion. (A
-    // line: its samples all differ at 4 decimals; a zero-length G93 block is not a period.)
+    // Write the planned command of a line as one G93 block per period: the same motion.
+    // (tests/reshape_cli.rs checks that a repeated point, a zero-length G93 block, keeps its period.)
     let p = profile(TEST1);
     let a = run("G21 G90\nG0 X0 Y0 Z0\nG1 X40 Y10 F9000\nM30\n", &p, &SimulateOptions::default());
     let (x, y) = (a.log.axis("x").unwrap(), a.log.axis("y").unwrap());

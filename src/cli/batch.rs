@@ -7,7 +7,8 @@ use std::time::Duration;
 
 use gcode_reshape::diag::render_all;
 use gcode_reshape::machine::Profile;
-use gcode_reshape::pipeline::post::{PostOptions, post};
+use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
+use gcode_reshape::report::Report;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
@@ -23,6 +24,8 @@ struct JobReport {
     /// Rendered diagnostics (errors and warnings), printed after the bars are gone.
     diagnostics: String,
     ok: bool,
+    /// The job's figures (sections, cycle time, the twin's tracking error), when it ran.
+    figures: Option<Report>,
 }
 
 pub fn run(dir: &Path, args: &PostArgs, output: &Path, jobs: Option<usize>) -> CmdResult {
@@ -82,9 +85,9 @@ pub fn run(dir: &Path, args: &PostArgs, output: &Path, jobs: Option<usize>) -> C
         eprint!("{}", r.diagnostics);
         failed += usize::from(!r.ok);
     }
-    println!("{:<40} status", "job");
+    println!("{}", summary_header());
     for r in &reports {
-        println!("{:<40} {}", r.rel.display(), if r.ok { "ok" } else { "FAILED" });
+        println!("{}", summary_line(r));
     }
     println!("{} jobs, {} ok, {} failed", reports.len(), reports.len() - failed, failed);
     if failed == 0 { Ok(()) } else { Err(Failed) }
@@ -101,7 +104,7 @@ fn run_job(
 ) -> JobReport {
     let input = dir.join(rel);
     let name = input.display().to_string();
-    let fail = |diagnostics: String| JobReport { rel: rel.to_path_buf(), diagnostics, ok: false };
+    let fail = |diagnostics: String| JobReport { rel: rel.to_path_buf(), diagnostics, ok: false, figures: None };
     let Ok(src) = read_text(&input) else {
         return fail(String::new());
     };
@@ -110,7 +113,8 @@ fn run_job(
             bar.set_position((1000.0 * done / total) as u64);
         }
     };
-    match post(&src, profile, options, &mut progress) {
+    // The figures of the summary are built section by section as the job streams.
+    match post_with(&src, profile, options, Keep::Report, &mut progress) {
         Ok(out) => {
             let target = output.join(rel);
             let written = target
@@ -122,10 +126,43 @@ fn run_job(
                 rel: rel.to_path_buf(),
                 diagnostics: render_all(&name, &src, &out.warnings),
                 ok: written.is_ok(),
+                figures: out.figures,
             }
         }
         Err(diags) => fail(render_all(&name, &src, &diags)),
     }
+}
+
+const JOB_WIDTH: usize = 40;
+
+fn summary_header() -> String {
+    format!(
+        "{:<JOB_WIDTH$} {:>8} {:>12} {:>11} {:>11} status",
+        "job", "sections", "cycle (s)", "before (um)", "after (um)"
+    )
+}
+
+/// One job of the summary: relative path first and status last (scripts rely on both); the
+/// tracking errors are the largest over the axes of the twin's runs of the planned trajectory
+/// (before) and of the written command (after), "-" where the profile has no `plant`.
+fn summary_line(r: &JobReport) -> String {
+    let status = if r.ok { "ok" } else { "FAILED" };
+    let dash = || "-".to_string();
+    let (sections, cycle, before, after) = match (&r.figures, r.ok) {
+        (Some(f), true) => {
+            let worst = |pick: fn(&gcode_reshape::report::AxisReport) -> Option<f64>| {
+                f.axes.iter().filter_map(pick).reduce(f64::max).map_or_else(dash, |v| format!("{v:.1}"))
+            };
+            (
+                f.sections.to_string(),
+                format!("{:.3}", f.cycle_time_s),
+                worst(|a| a.before.map(|e| e.max_um)),
+                worst(|a| a.after.map(|e| e.max_um)),
+            )
+        }
+        _ => (dash(), dash(), dash(), dash()),
+    };
+    format!("{:<JOB_WIDTH$} {sections:>8} {cycle:>12} {before:>11} {after:>11} {status}", r.rel.display())
 }
 
 /// Every program file under `dir`, as paths relative to `root`. Links are not followed.

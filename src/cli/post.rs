@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use gcode_reshape::pipeline::post::{PostOutput, post};
+use gcode_reshape::pipeline::post::{Keep, PostOutput, post_with};
 use gcode_reshape::report;
 
 use super::{
@@ -23,7 +23,9 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
     };
     let options = post_options(args);
     let mut bar = MotionProgress::new("post");
-    let result = post(&src, &profile, &options, &mut |done, total| bar.update(done, total));
+    // Each section is dropped once written; the report's figures are gathered as the job goes.
+    let keep = if report_kind.is_some() { Keep::Report } else { Keep::Nothing };
+    let result = post_with(&src, &profile, &options, keep, &mut |done, total| bar.update(done, total));
     bar.finish();
     let out: PostOutput = match result {
         Ok(out) => out,

@@ -9,7 +9,7 @@
 
 mod number;
 
-use crate::interp::{Item, Section, Toolpath};
+use crate::interp::{Item, Pass, Section, Toolpath};
 use crate::{AXES, AXIS_NAMES};
 
 pub use number::{push_fixed, push_shortest};
@@ -36,18 +36,36 @@ pub fn header(machine: &str) -> String {
     format!("(gcode-reshape {}, machine {machine})\n", env!("CARGO_PKG_VERSION"))
 }
 
+/// How many items come before the header: a leading `%` tape marker must stay the first line.
+pub fn before_header(toolpath: &Toolpath) -> usize {
+    match toolpath.items.first() {
+        Some(Item::Pass(p)) if p.text.trim() == "%" => 1,
+        _ => 0,
+    }
+}
+
+/// Starts a dense program: the leading tape marker, if any, then the header. Returns the
+/// number of items written.
+pub fn start(out: &mut String, toolpath: &Toolpath, machine: &str) -> usize {
+    let lead = before_header(toolpath);
+    for item in &toolpath.items[..lead] {
+        if let Item::Pass(p) = item {
+            pass(out, p);
+        }
+    }
+    out.push_str(&header(machine));
+    lead
+}
+
 /// The whole dense program: `sections` holds one entry per `Item::Section`, in order.
 pub fn program(toolpath: &Toolpath, sections: &[Dense], format: &Format) -> String {
     let samples: usize = sections.iter().map(|d| d.command.len()).sum();
     let mut out = String::with_capacity(64 * samples + 64 * toolpath.items.len() + 64);
-    out.push_str(&header(&format.machine));
+    let lead = start(&mut out, toolpath, &format.machine);
     let mut next = sections.iter();
-    for item in &toolpath.items {
+    for item in &toolpath.items[lead..] {
         match item {
-            Item::Pass(p) => {
-                out.push_str(&p.text);
-                out.push('\n');
-            }
+            Item::Pass(p) => pass(&mut out, p),
             Item::Section(s) => {
                 let dense = next.next().expect("one Dense per section");
                 section(&mut out, s, dense, format);
@@ -55,6 +73,12 @@ pub fn program(toolpath: &Toolpath, sections: &[Dense], format: &Format) -> Stri
         }
     }
     out
+}
+
+/// Writes one passthrough block: its text as it stands.
+pub fn pass(out: &mut String, p: &Pass) {
+    out.push_str(&p.text);
+    out.push('\n');
 }
 
 /// Writes one section.
@@ -82,7 +106,9 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let mut feed = String::new();
     push_shortest(&mut feed, 60000.0 / format.period_ms);
     let scale = if s.output.inch { 1.0 / 25.4 } else { 1.0 };
-    let d = format.decimals;
+    // Inches get one more digit, so that a G20 program keeps at least the resolution the
+    // profile's decimals give in mm (4 decimals: 0.1 um in mm, 0.25 um in inches).
+    let d = format.decimals + u32::from(s.output.inch);
     let pow = 10f64.powi(d as i32);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
@@ -160,7 +186,7 @@ mod tests {
         let out = OutputMode { inch: true, incremental: true, inverse_time: true, feed: Some(10.0) };
         // 0.0254 mm steps are 0.001 in; the increments sum to the rounded end exactly.
         let cmd = [[0.0, 0.0, 0.0], [0.0254, 0.0, 0.0], [0.0508, 0.0, 0.0], [0.127, 0.0, 0.0]];
-        check(out, &cmd, &[0, 3], "G93\n(after move 0)\nG1 X0.0010 F60000\nG1 X0.0010 F60000\nG1 X0.0030 F60000\n");
+        check(out, &cmd, &[0, 3], "G93\n(after move 0)\nG1 X0.00100 F60000\nG1 X0.00100 F60000\nG1 X0.00300 F60000\n");
     }
 
     #[test]

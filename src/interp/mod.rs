@@ -141,7 +141,7 @@ mod tests {
     fn sections_and_passes() {
         check(
             "G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600 (cut)\n(mid)\nF300\nY10\nM8\nG1 X0 M30\n%\n",
-            "P1 G21 G90\nP2 G0 X0 Y0 Z0\nS (0,0,0) -> (10,10,0) moves=2 inline=[(0, \"   (cut)\"), (0, \"(mid)\"), (0, \"F300\")] inch=false inc=false g93=false f=Some(300.0)\nP7 M8\nS (10,10,0) -> (0,10,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(300.0)\nP8   M30\nP9 %",
+            "P1 G21 G90\nP2 G0 X0 Y0 Z0\nS (0,0,0) -> (10,10,0) moves=2 inline=[(0, \"(cut)\"), (0, \"(mid)\"), (0, \"F300\")] inch=false inc=false g93=false f=Some(300.0)\nP7 M8\nS (10,10,0) -> (0,10,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(300.0)\nP8 M30\nP9 %",
         );
     }
 
@@ -149,7 +149,7 @@ mod tests {
     fn units_and_modes() {
         check(
             "G20 G0 X0 Y0 Z0\nG91 G1 X1 F10\nX1\nG90\nG93 G1 X0 F2\n",
-            "P1 G20 G0 X0 Y0 Z0\nP2 G91   \nS (0,0,0) -> (50.8,0,0) moves=2 inline=[] inch=true inc=true g93=false f=Some(10.0)\nP4 G90\nP5 G93   \nS (50.8,0,0) -> (0,0,0) moves=1 inline=[] inch=true inc=false g93=true f=Some(2.0)\nt:5:1: warning: the program has neither M2/M30 nor a closing '%'\n  = hint: it is read to the end of the file; add M30 to make the end explicit",
+            "P1 G20 G0 X0 Y0 Z0\nP2 G91\nS (0,0,0) -> (50.8,0,0) moves=2 inline=[] inch=true inc=true g93=false f=Some(10.0)\nP4 G90\nP5 G93\nS (50.8,0,0) -> (0,0,0) moves=1 inline=[] inch=true inc=false g93=true f=Some(2.0)\nt:5:1: warning: the program has neither M2/M30 nor a closing '%'\n  = hint: it is read to the end of the file; add M30 to make the end explicit",
         );
     }
 
@@ -169,7 +169,7 @@ mod tests {
     fn zero_length_moves_keep_their_time_only_under_inverse_time() {
         check(
             "G0 X0 Y0\nG93 G1 X1 F60000\nX1 F60000\nX2 F60000\nG94 G1 X2 F600\nX3\nM30\n",
-            "P1 G0 X0 Y0\nP2 G93   \nS (0,0,0) -> (3,0,0) moves=4 inline=[(2, \"G94   \")] inch=false inc=false g93=true f=Some(600.0)\nP7 M30",
+            "P1 G0 X0 Y0\nP2 G93\nS (0,0,0) -> (2,0,0) moves=3 inline=[] inch=false inc=false g93=true f=Some(60000.0)\nP5 G94 G1 X2 F600\nS (2,0,0) -> (3,0,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(600.0)\nP7 M30",
         );
     }
 

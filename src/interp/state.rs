@@ -945,7 +945,8 @@ fn blank_outside(text: &str, base: usize, spans: &[Span]) -> bool {
     blank(text.get(at..).unwrap_or(""))
 }
 
-/// The text of a block with the given word spans cut out (absolute spans, `base` the line's offset).
+/// The text of a block with the given word spans cut out (absolute spans, `base` the line's
+/// offset), without blanks at its ends.
 fn remainder(text: &str, base: usize, cut: &[Span]) -> String {
     let mut spans: Vec<Span> = cut.to_vec();
     spans.sort();
@@ -959,7 +960,10 @@ fn remainder(text: &str, base: usize, cut: &[Span]) -> String {
         }
     }
     out.push_str(text.get(at..).unwrap_or(""));
-    out
+    // The cut words leave their separating blanks behind at the ends: `G17 G3 X1 I1` keeps
+    // `G17`, not `G17     `.
+    let kept = out.trim();
+    if kept.len() == out.len() { out } else { kept.to_string() }
 }
 
 fn first_span(w: &Words) -> Span {

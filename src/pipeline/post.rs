@@ -1,10 +1,18 @@
 //! `post`: plan, reshape and emit a whole program. Whole or nothing: any error fails the job.
+//!
+//! The job streams: the program is parsed and interpreted once, then each motion section is
+//! planned, reshaped (its axes in parallel), written and, unless the caller keeps it, dropped
+//! before the next; the report, when asked for, is built section by section. Memory follows
+//! the longest section and the output text, not the whole job's trajectories.
+
+use rayon::prelude::*;
 
 use crate::diag::{Diagnostic, Span, has_errors};
 use crate::emit::{self, Dense};
-use crate::interp::{Item, Section, Toolpath};
+use crate::interp::{Feed, Item, Section, Toolpath};
 use crate::machine::{AxisProfile, Profile};
 use crate::plan::{self, Trajectory};
+use crate::report::{self, Report, SectionRun};
 use crate::reshape::{self, AxisDrive, Method};
 use crate::servo::{Friction, NoFriction};
 use crate::{AXES, AXIS_NAMES};
@@ -21,13 +29,29 @@ pub struct PostOptions {
     pub interp: crate::interp::Options,
 }
 
+/// What [`post_with`] keeps of each section once it is written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Keep {
+    /// Every section's trajectory and command, in [`PostOutput::sections`] (memory grows with
+    /// the job): what [`post`] does, for callers that look at the samples.
+    #[default]
+    Sections,
+    /// The report's figures alone, built section by section, in [`PostOutput::figures`].
+    Report,
+    /// Nothing: the text alone.
+    Nothing,
+}
+
 /// What `post` produced: the program text, warnings, and the figures of the report.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PostOutput {
     pub text: String,
     pub warnings: Vec<Diagnostic>,
-    /// Per motion section, in program order: the planned trajectory and the command written.
+    /// Per motion section, in program order: the planned trajectory and the command written
+    /// (under [`Keep::Sections`]; empty otherwise).
     pub sections: Vec<SectionOutput>,
+    /// The report, when built as the job went ([`Keep::Report`]).
+    pub figures: Option<Report>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -42,18 +66,14 @@ pub struct SectionOutput {
 }
 
 impl PostOutput {
-    /// The figures of `--report` (the digital twin runs where the profile has a `plant`).
-    pub fn report(&self, profile: &Profile) -> crate::report::Report {
-        let runs: Vec<crate::report::SectionRun> = self
-            .sections
-            .iter()
-            .map(|s| crate::report::SectionRun {
-                trajectory: &s.trajectory,
-                command: s.command(),
-                move_lines: s.move_lines.clone(),
-            })
-            .collect();
-        crate::report::build(profile, &runs)
+    /// The figures of `--report` (the digital twin runs where the profile has a `plant`): the
+    /// ones built during the job, or else built now from the kept sections.
+    pub fn report(&self, profile: &Profile) -> Report {
+        if let Some(r) = &self.figures {
+            return r.clone();
+        }
+        let runs: Vec<SectionRun> = self.sections.iter().map(SectionOutput::run).collect();
+        report::build(profile, &runs)
     }
 }
 
@@ -67,14 +87,32 @@ impl SectionOutput {
     pub fn duration_s(&self) -> f64 {
         self.command().len().saturating_sub(1) as f64 * self.trajectory.period_s
     }
+
+    fn run(&self) -> SectionRun<'_> {
+        SectionRun { trajectory: &self.trajectory, command: self.command(), move_lines: self.move_lines.clone() }
+    }
 }
 
-/// Runs the main job on one program. Errors are diagnostics on the program's text (with the
-/// warnings found before them).
+/// Runs the main job on one program, keeping every section ([`Keep::Sections`]). Errors are
+/// diagnostics on the program's text (with the warnings found before them).
 pub fn post(
     src: &str,
     profile: &Profile,
     options: &PostOptions,
+    progress: Progress,
+) -> Result<PostOutput, Vec<Diagnostic>> {
+    post_with(src, profile, options, Keep::Sections, progress)
+}
+
+/// [`post`], keeping of each section only what `keep` says. The text is the same whatever is
+/// kept. Progress is by motion time: the sections not yet planned count at their programmed
+/// feed (a lower bound), replaced by their planned time as the job reaches them, so the total
+/// grows a little as the job goes.
+pub fn post_with(
+    src: &str,
+    profile: &Profile,
+    options: &PostOptions,
+    keep: Keep,
     progress: Progress,
 ) -> Result<PostOutput, Vec<Diagnostic>> {
     let (toolpath, mut diags) = front_end(src, &options.interp);
@@ -86,40 +124,104 @@ pub fn post(
         return Err(diags);
     }
     let limits = profile.limits();
-    let mut sections = Vec::new();
-    for s in sections_of(&toolpath) {
-        match plan::plan_section(s, &limits) {
-            Ok(t) => sections.push(SectionOutput {
-                trajectory: t,
-                command: Vec::new(),
-                move_lines: s.moves.iter().map(|m| m.line).collect(),
-            }),
-            Err(d) => diags.push(d),
+    let format =
+        emit::Format { machine: profile.name.clone(), period_ms: profile.period_ms, decimals: profile.decimals };
+    let estimates: Vec<f64> = sections_of(&toolpath).map(|s| estimate_s(s, profile.feed_max_mm_s)).collect();
+    let mut remaining: f64 = estimates.iter().sum();
+    let mut done = 0.0;
+    progress(done, remaining);
+    let mut text = String::new();
+    let lead = emit::start(&mut text, &toolpath, &format.machine);
+    let mut builder = (keep == Keep::Report).then(|| report::Builder::new(profile));
+    let mut kept = Vec::new();
+    // After a planning error the remaining sections are only planned, for their diagnostics.
+    let mut failed = false;
+    let mut safety = super::safety::SafetyState::new(!options.no_reshape && !options.friction_none);
+    let mut estimates = estimates.into_iter();
+    let sections: Vec<&Section> = sections_of(&toolpath).collect();
+    let plan_at = |i: usize| sections.get(i).map(|s| plan::plan_section(s, &limits));
+    // The plan of the next section is made while this one is reshaped (on the other cores).
+    let mut next_plan = plan_at(0);
+    let mut next = 1;
+    for item in &toolpath.items[lead..] {
+        let s = match item {
+            Item::Pass(p) => {
+                emit::pass(&mut text, p);
+                continue;
+            }
+            Item::Section(s) => s,
+        };
+        remaining -= estimates.next().unwrap_or(0.0);
+        let trajectory = match next_plan.take().expect("a plan for every section") {
+            Ok(t) => Some(t).filter(|_| !failed),
+            Err(d) => {
+                diags.push(d);
+                failed = true;
+                None
+            }
+        };
+        let Some(trajectory) = trajectory else {
+            (next_plan, next) = (plan_at(next), next + 1);
+            continue;
+        };
+        let (command, following) = rayon::join(
+            || if options.no_reshape { Vec::new() } else { reshape_command(s, &trajectory, profile, options) },
+            || plan_at(next),
+        );
+        (next_plan, next) = (following, next + 1);
+        let move_lines = if keep == Keep::Nothing { Vec::new() } else { s.moves.iter().map(|m| m.line).collect() };
+        let out = SectionOutput { trajectory, command, move_lines };
+        diags.extend(super::safety::check_section(s, &out.trajectory, out.command(), profile, &mut safety));
+        let dense = Dense { command: out.command(), move_end_sample: &out.trajectory.move_end_sample };
+        text.reserve(40 * dense.command.len());
+        emit::section(&mut text, s, &dense, &format);
+        if let Some(b) = &mut builder {
+            b.add(&out.run());
+        }
+        done += out.duration_s();
+        progress(done, done + remaining.max(0.0));
+        if keep == Keep::Sections {
+            kept.push(out);
         }
     }
     if has_errors(&diags) {
         return Err(diags);
     }
-    let total: f64 = sections.iter().map(|s| s.duration_s()).sum();
-    let mut done = 0.0;
-    progress(done, total);
-    for (s, out) in sections_of(&toolpath).zip(&mut sections) {
-        if !options.no_reshape {
-            let drives = drives(s, profile, options.friction_none);
-            out.command =
-                reshape::reshape_section(&out.trajectory.points, out.trajectory.period_s, &drives, options.method);
-        }
-        done += out.duration_s();
-        progress(done.min(total), total);
-    }
-    let dense: Vec<Dense> = sections
+    progress(done, done);
+    Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish) })
+}
+
+/// A quick lower bound of a section's motion time: its moves at their programmed feed.
+fn estimate_s(s: &Section, feed_max_mm_s: f64) -> f64 {
+    s.moves
         .iter()
-        .map(|s| Dense { command: s.command(), move_end_sample: &s.trajectory.move_end_sample })
+        .map(|m| match m.feed {
+            Feed::Rate { mm_s } if mm_s > 0.0 => m.curve.length() / mm_s.min(feed_max_mm_s),
+            Feed::Rate { .. } => 0.0,
+            Feed::InverseTime { duration_s } => duration_s,
+        })
+        .sum()
+}
+
+/// The reshaped command of a planned section: each moved axis reshaped on its own (in
+/// parallel; the axes are independent, so the result does not depend on the scheduling), the
+/// others copied.
+fn reshape_command(s: &Section, t: &Trajectory, profile: &Profile, options: &PostOptions) -> Vec<[f64; AXES]> {
+    let moved = moved_axes(s);
+    let cols: Vec<Vec<f64>> = (0..AXES)
+        .into_par_iter()
+        .map(|a| {
+            let x: Vec<f64> = t.points.iter().map(|p| p[a]).collect();
+            let Some(ax) = profile.axes[a].as_ref().filter(|_| moved[a]) else { return x };
+            let friction: &dyn Friction = match (options.friction_none, friction_of(ax)) {
+                (true, _) => &NoFriction,
+                (false, Some(f)) => f,
+                (false, None) => return x,
+            };
+            reshape::reshape_axis(&x, t.period_s, &AxisDrive { model: ax.model, friction }, options.method)
+        })
         .collect();
-    let format =
-        emit::Format { machine: profile.name.clone(), period_ms: profile.period_ms, decimals: profile.decimals };
-    let text = emit::program(&toolpath, &dense, &format);
-    Ok(PostOutput { text, warnings: diags, sections })
+    reshape::merge_axes(&cols)
 }
 
 fn sections_of(toolpath: &Toolpath) -> impl Iterator<Item = &Section> {
@@ -194,15 +296,6 @@ fn friction_of(ax: &AxisProfile) -> Option<&dyn Friction> {
     ax.friction.as_ref().map(|snn| snn as &dyn Friction)
 }
 
-fn drives<'a>(s: &Section, profile: &'a Profile, friction_none: bool) -> [Option<AxisDrive<'a>>; AXES] {
-    let moved = moved_axes(s);
-    std::array::from_fn(|a| {
-        let ax = profile.axes[a].as_ref().filter(|_| moved[a])?;
-        let friction: &dyn Friction = if friction_none { &NoFriction } else { friction_of(ax)? };
-        Some(AxisDrive { model: ax.model, friction })
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -261,5 +354,44 @@ mod tests {
         assert!(d.hints[0].contains("gcode-reshape train") && d.hints[0].contains("--friction none"));
         let out = run(PROGRAM, &profile, &PostOptions { friction_none: true, ..Default::default() }).unwrap();
         assert!(out.sections[0].command().len() >= out.sections[0].trajectory.points.len());
+    }
+
+    #[test]
+    fn streaming_keeps_the_text_and_the_report() {
+        let profile = machine::load(PROFILE).unwrap();
+        // Two sections (split by the G0), x standing in the second.
+        let src = "G21 G90\nG0 X0 Y0\nG1 X2 F6000\nG1 Y1\nG0 X2 Y3\nG1 Y5 F3000\nM30\n";
+        let options = PostOptions::default();
+        let whole = run(src, &profile, &options).unwrap();
+        assert_eq!(whole.sections.len(), 2);
+        let mut calls = Vec::new();
+        let mut post_keeping = |keep| post_with(src, &profile, &options, keep, &mut |d, t| calls.push((d, t))).unwrap();
+        let bare = post_keeping(Keep::Nothing);
+        let figures = post_keeping(Keep::Report);
+        assert_eq!(bare.text, whole.text);
+        assert!(bare.sections.is_empty() && bare.figures.is_none());
+        assert_eq!(figures.text, whole.text);
+        assert!(figures.sections.is_empty());
+        let report = figures.figures.clone().unwrap();
+        assert_eq!(report, whole.report(&profile), "the same figures built as the job went");
+        assert_eq!(figures.report(&profile), report);
+        assert_eq!(report.sections, 2);
+        assert!(report.axes.iter().all(|a| a.before.is_some_and(|b| b.max_um > 1.0)));
+        // Progress: totals are at least the lower bound, and the last call is done == total.
+        assert!(calls.iter().all(|&(d, t)| d <= t + 1e-12));
+        assert_eq!(calls.last().map(|c| c.0), calls.last().map(|c| c.1));
+    }
+
+    #[test]
+    fn a_planning_error_fails_the_job_with_every_diagnostic() {
+        let mut profile = machine::load(PROFILE).unwrap();
+        if let Some(z) = profile.axes[2].as_mut() {
+            z.acc_max_mm_s2 = 0.0;
+        }
+        let src = "G0 X0 Y0 Z0\nG1 Z-1 F600\nG0 Z1\nG1 X1 F600\nG0 Z2\nG1 Z3 F600\nM30\n";
+        let diags = run(src, &profile, &no_reshape()).unwrap_err();
+        let lines: Vec<&str> =
+            diags.iter().filter(|d| d.is_error()).map(|d| &src[d.span.start..d.span.start + 6]).collect();
+        assert_eq!(lines, ["G1 Z-1", "G1 Z3 "], "both bad sections are named, the good one is not");
     }
 }

@@ -242,10 +242,11 @@ fn add_piece<'a>(path: &mut Path<'a>, piece: Piece<'a>, s0: f64, feed: f64, limi
         let d = piece.derivs(a);
         let len = d.d1.norm();
         let n = ((len / h_max).ceil() as usize).max(2);
+        // On a line every node has the same derivatives: only u and s differ.
+        let template = make_node(&piece, index, a, s0, feed, limits, Some(&d));
         for i in 0..=n {
             let u = if i == n { b } else { a + (b - a) * i as f64 / n as f64 };
-            let node = make_node(&piece, index, u, s0 + len * (u - a) / (b - a), feed, limits, Some(&d));
-            path.nodes.push(node);
+            path.nodes.push(Node { u, s: s0 + len * (u - a) / (b - a), ..template });
         }
         s0 + len
     } else {

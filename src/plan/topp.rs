@@ -25,6 +25,20 @@ struct Bands {
 }
 
 fn bands(n0: &Node, n1: &Node, acc: &[f64; AXES]) -> Bands {
+    let mut b = band_lines(n0, n1, acc);
+    for j in 0..b.n {
+        for k in 0..b.n {
+            if b.d[j] > b.d[k] {
+                b.cap = b.cap.min((b.c[j] + b.c[k]) / (b.d[j] - b.d[k]));
+            }
+        }
+    }
+    b
+}
+
+/// The bands alone, with the cap from the axes whose tangent vanishes only (the forward pass
+/// does not need the cap the bands imply).
+fn band_lines(n0: &Node, n1: &Node, acc: &[f64; AXES]) -> Bands {
     let ds = n1.s - n0.s;
     let mut b = Bands { c: [0.0; 2 * AXES], d: [0.0; 2 * AXES], n: 0, cap: f64::INFINITY };
     for (a, &acc_a) in acc.iter().enumerate() {
@@ -38,13 +52,6 @@ fn bands(n0: &Node, n1: &Node, acc: &[f64; AXES]) -> Bands {
             b.c[b.n] = acc_a / p.abs();
             b.d[b.n] = -q / p;
             b.n += 1;
-        }
-    }
-    for j in 0..b.n {
-        for k in 0..b.n {
-            if b.d[j] > b.d[k] {
-                b.cap = b.cap.min((b.c[j] + b.c[k]) / (b.d[j] - b.d[k]));
-            }
         }
     }
     b
@@ -94,7 +101,7 @@ pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
             continue;
         }
         let ds2 = 2.0 * (n1.s - n0.s);
-        let b = bands(n0, n1, &acc);
+        let b = band_lines(n0, n1, &acc);
         let mut hi = f64::INFINITY;
         for j in 0..b.n {
             hi = hi.min(b.c[j] + b.d[j] * v[i]);

@@ -7,11 +7,12 @@ mod svg;
 
 pub use svg::svg;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::machine::Profile;
 use crate::plan::Trajectory;
-use crate::servo::{self, Friction};
+use crate::servo;
 use crate::{AXES, AXIS_NAMES};
 
 /// One planned and reshaped section, as the report needs it.
@@ -126,82 +127,207 @@ fn round_at(at: At) -> At {
 
 /// Computes the report. The twin runs where the profile has a `plant` for the axis.
 pub fn build(profile: &Profile, sections: &[SectionRun]) -> Report {
-    let dt = profile.period_s();
-    let moved: [bool; AXES] = std::array::from_fn(|a| sections.iter().any(|s| s.trajectory.moved_axes()[a]));
-    let mut report = Report {
-        machine: profile.name.clone(),
-        sections: sections.len(),
-        cycle_time_s: 0.0,
-        reshaped: sections.iter().any(|s| s.command != s.trajectory.points.as_slice()),
-        ..Report::default()
-    };
-    report.cycle_time_s = round3(sections.iter().map(|s| section_samples(s).saturating_sub(1) as f64 * dt).sum());
-    let mut best_corner: Option<(f64, usize, usize)> = None; // (deviation, section, sample)
-    for (a, ax) in profile.axes.iter().enumerate() {
-        let (true, Some(ax)) = (moved[a], ax) else { continue };
-        let plant = ax.plant.map(|p| p.stribeck);
-        let (mut before, mut after, mut dev) = (Acc::new(), Acc::new(), Acc::new());
-        let (mut vel_peak, mut acc_peak) = (0.0f64, 0.0f64);
-        let mut series = Series { axis: AXIS_NAMES[a].to_ascii_lowercase().to_string(), ..Series::default() };
-        let mut t0 = 0.0;
-        for (si, s) in sections.iter().enumerate() {
-            let n = section_samples(s);
-            let desired: Vec<f64> = (0..n).map(|k| sample(&s.trajectory.points, k)[a]).collect();
-            let command: Vec<f64> = (0..n).map(|k| sample(s.command, k)[a]).collect();
+    let mut b = Builder::new(profile);
+    for s in sections {
+        b.add(s);
+    }
+    b.finish()
+}
+
+/// The report built section by section, so that a streaming job can drop each section once
+/// it is written: what it keeps is per axis the running figures, the error series (three
+/// numbers a sample, decimated at the end) and the corner view of its largest deviation so far.
+/// `Builder::new`, `add` for each section in program order, then `finish` gives what
+/// [`build`] gives for the same sections.
+pub struct Builder<'p> {
+    profile: &'p Profile,
+    dt: f64,
+    sections: usize,
+    cycle_s: f64,
+    reshaped: bool,
+    /// Program time at the start of the next section.
+    t0: f64,
+    axes: [AxisFigures; AXES],
+}
+
+#[derive(Default)]
+struct AxisFigures {
+    moved: bool,
+    before: Option<Acc>,
+    after: Option<Acc>,
+    dev: Acc,
+    vel_peak: f64,
+    acc_peak: f64,
+    series: Series,
+    /// The largest deviation so far and the view around it.
+    corner: Option<(f64, CornerView)>,
+}
+
+impl AxisFigures {
+    /// A section where the axis stands: its twin stays exactly where it stands (stuck, no
+    /// error), so zero error, deviation and speed, without running it.
+    fn add_standing(&mut self, s: &SectionRun, n: usize, t0: f64, dt: f64) {
+        for acc in [&mut self.before, &mut self.after].into_iter().flatten() {
+            acc.n += n;
+        }
+        self.dev.n += n;
+        if self.before.is_some() {
+            self.series.t_s.extend((0..n).map(|k| t0 + k as f64 * dt));
+            self.series.before_um.resize(self.series.before_um.len() + n, 0.0);
+            self.series.after_um.resize(self.series.after_um.len() + n, 0.0);
+        }
+        if self.corner.is_none() && n > 0 {
+            self.corner = Some((0.0, corner_view(s, 0, t0, dt)));
+        }
+    }
+}
+
+impl Default for Acc {
+    fn default() -> Self {
+        Acc::new()
+    }
+}
+
+impl<'p> Builder<'p> {
+    pub fn new(profile: &'p Profile) -> Self {
+        Builder {
+            profile,
+            dt: profile.period_s(),
+            sections: 0,
+            cycle_s: 0.0,
+            reshaped: false,
+            t0: 0.0,
+            axes: std::array::from_fn(|a| AxisFigures {
+                series: Series { axis: AXIS_NAMES[a].to_ascii_lowercase().to_string(), ..Series::default() },
+                ..AxisFigures::default()
+            }),
+        }
+    }
+
+    /// Adds the next section; the twin runs here, once before and once after, per moved axis.
+    pub fn add(&mut self, s: &SectionRun) {
+        let dt = self.dt;
+        let n = section_samples(s);
+        self.sections += 1;
+        self.reshaped |= s.command != s.trajectory.points.as_slice();
+        let moved = s.trajectory.moved_axes();
+        let t0 = self.t0;
+        let standing: [bool; AXES] = std::array::from_fn(|a| {
+            !moved[a] && s.command.iter().all(|p| s.trajectory.points.first().is_some_and(|q| p[a] == q[a]))
+        });
+        // The twin's runs, before and after for each axis that moves, are independent: in
+        // parallel (the same numbers whatever the scheduling).
+        let columns: Vec<Option<Vec<f64>>> = (0..2 * AXES)
+            .map(|j| {
+                let a = j / 2;
+                let points = if j % 2 == 0 { &s.trajectory.points[..] } else { s.command };
+                self.profile.axes[a]
+                    .as_ref()
+                    .filter(|_| !standing[a])
+                    .map(|_| (0..n).map(|k| sample(points, k)[a]).collect())
+            })
+            .collect();
+        let mut runs: Vec<Option<Vec<f64>>> = columns
+            .par_iter()
+            .enumerate()
+            .map(|(j, col)| {
+                let ax = self.profile.axes[j / 2].as_ref()?;
+                let plant = ax.plant?.stribeck;
+                Some(servo::run_with(&ax.model, &plant, col.as_ref()?, dt, servo::DEFAULT_SUBSTEPS).pos)
+            })
+            .collect();
+        let mut columns = columns.into_iter();
+        for (a, ax) in self.profile.axes.iter().enumerate() {
+            let (desired, command) = (columns.next().flatten(), columns.next().flatten());
+            let (run_before, run_after) = (runs[2 * a].take(), runs[2 * a + 1].take());
+            let Some(ax) = ax else { continue };
+            let fig = &mut self.axes[a];
+            let plant = ax.plant.map(|p| p.stribeck);
+            if plant.is_some() && fig.before.is_none() {
+                (fig.before, fig.after) = (Some(Acc::new()), Some(Acc::new()));
+            }
+            let (Some(desired), Some(command)) = (desired, command) else {
+                fig.add_standing(s, n, t0, dt);
+                continue;
+            };
+            fig.moved |= moved[a];
             let at = |k: usize| {
                 let m = s.trajectory.move_of_sample(k.min(s.trajectory.points.len().saturating_sub(1)));
                 At { t_s: t0 + k as f64 * dt, line: s.move_lines.get(m).copied().unwrap_or(0) }
             };
-            if let Some(f) = plant.as_ref() {
-                let f: &dyn Friction = f;
-                let run_before = servo::run(&ax.model, f, &desired, dt, servo::DEFAULT_SUBSTEPS);
-                let run_after = servo::run(&ax.model, f, &command, dt, servo::DEFAULT_SUBSTEPS);
-                let mut eb = Vec::with_capacity(n);
-                let mut ea = Vec::with_capacity(n);
-                for (k, ((&x, &pb), &pa)) in desired.iter().zip(&run_before.pos).zip(&run_after.pos).enumerate() {
+            if let (Some(pos_before), Some(pos_after), Some(before), Some(after)) =
+                (run_before, run_after, fig.before.as_mut(), fig.after.as_mut())
+            {
+                for (k, ((&x, &pb), &pa)) in desired.iter().zip(&pos_before).zip(&pos_after).enumerate() {
                     let (b, e) = (x - pb, x - pa);
                     before.add(b, at(k));
                     after.add(e, at(k));
-                    eb.push(b * 1e3);
-                    ea.push(e * 1e3);
+                    fig.series.t_s.push(t0 + k as f64 * dt);
+                    fig.series.before_um.push(b * 1e3);
+                    fig.series.after_um.push(e * 1e3);
                 }
-                push_series(&mut series, t0, dt, &eb, &ea);
             }
+            let mut best: Option<(f64, usize)> = None;
             for k in 0..n {
                 let d = command[k] - desired[k];
-                if best_corner.is_none_or(|(bd, _, _)| d.abs() > bd) {
-                    best_corner = Some((d.abs(), si, k));
+                if best.is_none_or(|(bd, _)| d.abs() > bd) {
+                    best = Some((d.abs(), k));
                 }
-                dev.add(d, at(k));
+                fig.dev.add(d, at(k));
                 if k >= 1 {
-                    vel_peak = vel_peak.max(((command[k] - command[k - 1]) / dt).abs());
+                    fig.vel_peak = fig.vel_peak.max(((command[k] - command[k - 1]) / dt).abs());
                 }
                 if k >= 2 {
-                    acc_peak = acc_peak.max(((command[k] - 2.0 * command[k - 1] + command[k - 2]) / (dt * dt)).abs());
+                    let acc = (command[k] - 2.0 * command[k - 1] + command[k - 2]) / (dt * dt);
+                    fig.acc_peak = fig.acc_peak.max(acc.abs());
                 }
             }
-            t0 += n.saturating_sub(1) as f64 * dt;
+            if let Some((d, k)) = best
+                && fig.corner.as_ref().is_none_or(|(bd, _)| d > *bd)
+            {
+                fig.corner = Some((d, corner_view(s, k, t0, dt)));
+            }
         }
-        let exceeds = vel_peak > ax.vel_max_mm_s * 1.001 || acc_peak > ax.acc_max_mm_s2 * 1.001;
-        report.axes.push(AxisReport {
-            axis: series.axis.clone(),
-            before: plant.map(|_| round_stats(before.stats())),
-            after: plant.map(|_| round_stats(after.stats())),
-            deviation_max_um: dev.stats().max_um,
-            deviation_at: round_at(dev.stats().at),
-            command_vel_peak_mm_s: round3(vel_peak),
-            vel_max_mm_s: ax.vel_max_mm_s,
-            command_acc_peak_mm_s2: round3(acc_peak),
-            acc_max_mm_s2: ax.acc_max_mm_s2,
-            exceeds_limits: exceeds,
-        });
-        if plant.is_some() {
-            report.series.push(decimate(series));
-        }
+        self.t0 += n.saturating_sub(1) as f64 * dt;
+        self.cycle_s += n.saturating_sub(1) as f64 * dt;
     }
-    report.corner =
-        best_corner.filter(|_| report.reshaped).map(|(_, si, k)| corner_view(&sections[si], si, k, sections, dt));
-    report
+
+    pub fn finish(self) -> Report {
+        let mut report = Report {
+            machine: self.profile.name.clone(),
+            sections: self.sections,
+            cycle_time_s: round3(self.cycle_s),
+            reshaped: self.reshaped,
+            ..Report::default()
+        };
+        let mut best_corner: Option<(f64, CornerView)> = None;
+        for (fig, ax) in self.axes.into_iter().zip(&self.profile.axes) {
+            let (true, Some(ax)) = (fig.moved, ax) else { continue };
+            let (vel_peak, acc_peak) = (fig.vel_peak, fig.acc_peak);
+            report.axes.push(AxisReport {
+                axis: fig.series.axis.clone(),
+                before: fig.before.as_ref().map(|acc| round_stats(acc.stats())),
+                after: fig.after.as_ref().map(|acc| round_stats(acc.stats())),
+                deviation_max_um: fig.dev.stats().max_um,
+                deviation_at: round_at(fig.dev.stats().at),
+                command_vel_peak_mm_s: round3(vel_peak),
+                vel_max_mm_s: ax.vel_max_mm_s,
+                command_acc_peak_mm_s2: round3(acc_peak),
+                acc_max_mm_s2: ax.acc_max_mm_s2,
+                exceeds_limits: vel_peak > ax.vel_max_mm_s * 1.001 || acc_peak > ax.acc_max_mm_s2 * 1.001,
+            });
+            if fig.before.is_some() {
+                report.series.push(decimate(fig.series));
+            }
+            if let Some((d, view)) = fig.corner
+                && best_corner.as_ref().is_none_or(|(bd, _)| d > *bd)
+            {
+                best_corner = Some((d, view));
+            }
+        }
+        report.corner = best_corner.filter(|_| report.reshaped).map(|(_, view)| view);
+        report
+    }
 }
 
 fn round_stats(s: ErrorStats) -> ErrorStats {
@@ -211,14 +337,6 @@ fn round_stats(s: ErrorStats) -> ErrorStats {
 /// Sample `k`, or the last one past the end.
 fn sample(points: &[[f64; AXES]], k: usize) -> [f64; AXES] {
     points.get(k).or(points.last()).copied().unwrap_or([0.0; AXES])
-}
-
-fn push_series(series: &mut Series, t0: f64, dt: f64, before: &[f64], after: &[f64]) {
-    for k in 0..before.len() {
-        series.t_s.push(t0 + k as f64 * dt);
-        series.before_um.push(before[k]);
-        series.after_um.push(after[k]);
-    }
 }
 
 /// Keeps at most SERIES_POINTS points: in each bucket, the sample with the largest |before|
@@ -258,7 +376,7 @@ fn section_samples(s: &SectionRun) -> usize {
     s.command.len().max(s.trajectory.points.len())
 }
 
-fn corner_view(s: &SectionRun, si: usize, k: usize, sections: &[SectionRun], dt: f64) -> CornerView {
+fn corner_view(s: &SectionRun, k: usize, t0: f64, dt: f64) -> CornerView {
     let n = section_samples(s);
     let (lo, hi) = (k.saturating_sub(CORNER_HALF_WINDOW), (k + CORNER_HALF_WINDOW + 1).min(n));
     // The two axes that move most in the window.
@@ -275,7 +393,6 @@ fn corner_view(s: &SectionRun, si: usize, k: usize, sections: &[SectionRun], dt:
         std::mem::swap(&mut a0, &mut a1);
     }
     let r4 = |v: f64| (v * 1e4).round() / 1e4;
-    let t0: f64 = sections[..si].iter().map(|x| section_samples(x).saturating_sub(1) as f64 * dt).sum();
     let m = s.trajectory.move_of_sample(k.min(s.trajectory.points.len().saturating_sub(1)));
     CornerView {
         axes: [AXIS_NAMES[a0].to_ascii_lowercase().to_string(), AXIS_NAMES[a1].to_ascii_lowercase().to_string()],
@@ -343,5 +460,15 @@ mod tests {
         for label in ["time (s)", "tracking error (um)", "before", "after", "programmed path"] {
             assert!(s.contains(label), "svg lacks {label}");
         }
+    }
+
+    #[test]
+    fn a_standing_axis_stays_exactly_put_in_the_twin() {
+        // What lets `Builder::add` skip the twin for an axis that stands in a section.
+        let p = profile();
+        let ax = p.axes[0].as_ref().unwrap();
+        let f = ax.plant.unwrap().stribeck;
+        let run = servo::run(&ax.model, &f, &[12.3456; 500], p.period_s(), servo::DEFAULT_SUBSTEPS);
+        assert!(run.pos.iter().all(|&x| x == 12.3456));
     }
 }

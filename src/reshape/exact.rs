@@ -42,7 +42,7 @@ use crate::servo::{self, AxisModel, AxisState, Friction};
 const STAGE1_SUBSTEPS: usize = 2;
 
 /// Stage 1: the errors e(t_k) at the samples of `x` and the state at its last sample.
-pub(crate) fn pid_law(x: &[f64], dt: f64, m: &AxisModel, f: &dyn Friction) -> (Vec<f64>, EndState) {
+pub(crate) fn pid_law<F: Friction + ?Sized>(x: &[f64], dt: f64, m: &AxisModel, f: &F) -> (Vec<f64>, EndState) {
     let n = x.len();
     let mut v = velocities(x, dt);
     if n > 0 {
@@ -89,15 +89,16 @@ pub(crate) fn pid_law(x: &[f64], dt: f64, m: &AxisModel, f: &dyn Friction) -> (V
 }
 
 /// The sampled model the reshaper inverts: the twin's `servo::step` with the reshaper's
-/// dynamics and friction.
-pub(crate) struct Sampled<'a> {
+/// dynamics and friction (generic, so that a tabulated friction is inlined in the model's
+/// inner loop).
+pub(crate) struct Sampled<'a, F: Friction + ?Sized> {
     pub m: &'a AxisModel,
-    pub f: &'a dyn Friction,
+    pub f: &'a F,
     pub dt: f64,
     pub substeps: usize,
 }
 
-impl Sampled<'_> {
+impl<F: Friction + ?Sized> Sampled<'_, F> {
     /// The model's state at every sample for the command `cmd`, from rest at `cmd[0]`.
     fn simulate(&self, cmd: &[f64], states: &mut Vec<AxisState>) {
         states.clear();
@@ -107,7 +108,7 @@ impl Sampled<'_> {
         let mut s = AxisState::at_rest(first);
         states.push(s);
         for w in cmd.windows(2) {
-            servo::step(self.m, self.f, &mut s, w[0], w[1], self.dt, self.substeps);
+            servo::step_with(self.m, self.f, &mut s, w[0], w[1], self.dt, self.substeps);
             states.push(s);
         }
     }
@@ -115,7 +116,7 @@ impl Sampled<'_> {
     /// Position after one period from `s` with the command going from `x0` to `x1`.
     fn reach(&self, s: &AxisState, x0: f64, x1: f64) -> f64 {
         let mut s = *s;
-        servo::step(self.m, self.f, &mut s, x0, x1, self.dt, self.substeps);
+        servo::step_with(self.m, self.f, &mut s, x0, x1, self.dt, self.substeps);
         s.x
     }
 }
@@ -171,10 +172,10 @@ pub struct Refinement {
 /// response matches `x` at every sample within `tol_mm`, at most `max_iter` simulations, or
 /// until an iteration no longer improves it (the best command is kept). Returns the figures
 /// and the model's states at the samples for the kept command.
-pub(crate) fn refine(
+pub(crate) fn refine<F: Friction + ?Sized>(
     x: &[f64],
     cmd: &mut [f64],
-    model: &Sampled,
+    model: &Sampled<F>,
     tol_mm: f64,
     max_iter: usize,
 ) -> (Refinement, Vec<AxisState>) {
@@ -231,14 +232,20 @@ pub(crate) const LANDING: usize = 6;
 /// of x_model(t_k; X_k) = x_k, solved one step ahead (monotone in X_k: relative degree
 /// one) by a bracket and Illinois regula falsi to 1e-12 mm; over so few samples the sampling
 /// zero near -1 cannot grow. `states` (the model's, for `cmd`) is updated up to `m`.
-pub(crate) fn land(x: &[f64], cmd: &mut [f64], model: &Sampled, states: &mut [AxisState], m: usize) {
+pub(crate) fn land<F: Friction + ?Sized>(
+    x: &[f64],
+    cmd: &mut [f64],
+    model: &Sampled<F>,
+    states: &mut [AxisState],
+    m: usize,
+) {
     // A one-period motion (no plan makes one) keeps its stage-2 command.
     if m < 2 || m >= x.len() {
         return;
     }
     let step = |s: &AxisState, x0: f64, x1: f64| {
         let mut s = *s;
-        servo::step(model.m, model.f, &mut s, x0, x1, model.dt, model.substeps);
+        servo::step_with(model.m, model.f, &mut s, x0, x1, model.dt, model.substeps);
         s
     };
     for k in m.saturating_sub(LANDING).max(1)..m - 1 {

@@ -128,18 +128,34 @@ pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, 
     let mut xd: Vec<f64> = x[..n.min(stop + 1)].to_vec();
     xd.resize(stop + 1, x_end);
     let omega_max = kin::velocities(x, dt).iter().fold(0.0f64, |a, v| a.max(v.abs())) / m.rg;
-    let table;
-    let f: &dyn Friction = if method == Method::Exact && n >= TABULATE_FROM {
+    if method == Method::Exact && n >= TABULATE_FROM {
         // Just past the plan's top speed: beyond the table the model itself answers, and a
         // trained network counts evaluations outside its training range as the job's.
-        table = table::Table::new(f, 1.02 * omega_max + 50.0);
-        &table
+        let table = table::Table::new(f, 1.02 * omega_max + 50.0);
+        shape(n, x_end, &xd, stop, dt, m, &table, method, opts)
     } else {
-        f
-    };
+        shape(n, x_end, &xd, stop, dt, m, f, method, opts)
+    }
+}
+
+/// The reshaping proper, from the desired samples `xd` cut one sample after the motion ends
+/// (`stop`) of a motion of `n` samples ending at `x_end`, for a friction type known at compile time (the table's
+/// look-up is then inlined in the model's inner loop).
+#[allow(clippy::too_many_arguments)]
+fn shape<F: Friction + ?Sized>(
+    n: usize,
+    x_end: f64,
+    xd: &[f64],
+    stop: usize,
+    dt: f64,
+    m: &AxisModel,
+    f: &F,
+    method: Method,
+    opts: &Options,
+) -> Reshaped {
     let (e, mut end) = match method {
-        Method::Paper => paper::errors(&xd, dt, m, f),
-        Method::Exact => exact::pid_law(&xd, dt, m, f),
+        Method::Paper => paper::errors(xd, dt, m, f),
+        Method::Exact => exact::pid_law(xd, dt, m, f),
     };
     let mut cmd: Vec<f64> = xd.iter().zip(&e).map(|(x, e)| x + e).collect();
     cmd[0] = xd[0];
@@ -148,10 +164,10 @@ pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, 
         // The exact method lands the axis at rest on the first sample at the end point.
         let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
         let model = exact::Sampled { m, f, dt, substeps };
-        let (r, mut states) = exact::refine(&xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
+        let (r, mut states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
         refinement = r;
         let m_end = stop - 1;
-        exact::land(&xd, &mut cmd, &model, &mut states, m_end);
+        exact::land(xd, &mut cmd, &model, &mut states, m_end);
         cmd.truncate(m_end + 1);
         end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
     }
@@ -184,8 +200,15 @@ pub fn reshape_section(
             }
         })
         .collect();
+    merge_axes(&cols)
+}
+
+/// The per-axis results of a section as samples: every axis padded with its last value to the
+/// longest (missing axes are 0).
+pub fn merge_axes(cols: &[Vec<f64>]) -> Vec<[f64; AXES]> {
     let n = cols.iter().map(Vec::len).max().unwrap_or(0);
-    (0..n).map(|k| std::array::from_fn(|a| *cols[a].get(k).or(cols[a].last()).unwrap_or(&0.0))).collect()
+    let col = |a: usize| cols.get(a).map_or(&[][..], Vec::as_slice);
+    (0..n).map(|k| std::array::from_fn(|a| *col(a).get(k).or(col(a).last()).unwrap_or(&0.0))).collect()
 }
 
 #[cfg(test)]

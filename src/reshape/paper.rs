@@ -13,7 +13,7 @@ use super::tail::EndState;
 use crate::servo::{AxisModel, Friction};
 
 /// The errors e_k at the samples of `x` and the state at its last sample.
-pub(crate) fn errors(x: &[f64], dt: f64, m: &AxisModel, f: &dyn Friction) -> (Vec<f64>, EndState) {
+pub(crate) fn errors<F: Friction + ?Sized>(x: &[f64], dt: f64, m: &AxisModel, f: &F) -> (Vec<f64>, EndState) {
     let n = x.len();
     let mut v = velocities(x, dt);
     let mut a = accelerations(x, dt);

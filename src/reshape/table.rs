@@ -30,6 +30,7 @@ impl Grid {
         }
     }
 
+    #[inline]
     fn get(&self, omega: f64, dir: f64) -> Option<f64> {
         let s = (omega - self.lo) * self.inv_h;
         if !(0.0..INTERVALS as f64).contains(&s) {
@@ -70,6 +71,7 @@ impl Friction for Table<'_> {
         self.breakaway[usize::from(dir > 0.0)]
     }
 
+    #[inline]
     fn torque_branch(&self, omega: f64, dir: f64) -> f64 {
         self.fine
             .get(omega, dir)

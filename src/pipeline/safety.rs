@@ -1,0 +1,348 @@
+//! Safety checks of a section's written command against the machine: its travel (an error:
+//! nothing is written), the speeds the friction network was trained on, and the controller's
+//! own velocity and acceleration limits (warnings). Pure functions, called per section.
+
+use crate::diag::{Diagnostic, Span};
+use crate::interp::Section;
+use crate::machine::Profile;
+use crate::plan::Trajectory;
+use crate::{AXES, AXIS_NAMES};
+
+/// Relative margin before a limit counts as exceeded (float noise of the differences).
+const LIMIT_MARGIN: f64 = 1e-6;
+/// Excess over the travel that counts, mm (well under any written digit).
+const TRAVEL_EPS_MM: f64 = 1e-9;
+
+/// What a job has already warned about: each warning comes once per axis per job. One per job,
+/// made before its first section.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SafetyState {
+    /// The command is reshaped with the trained friction (not `--no-reshape`, not
+    /// `--friction none`): only then do the trained speeds matter.
+    uses_friction: bool,
+    range_warned: [bool; AXES],
+    velocity_warned: [bool; AXES],
+    acceleration_warned: [bool; AXES],
+}
+
+impl SafetyState {
+    /// The state of a job whose command is (`uses_friction`) or is not reshaped with the
+    /// profile's trained friction.
+    pub fn new(uses_friction: bool) -> Self {
+        SafetyState {
+            uses_friction,
+            range_warned: [false; AXES],
+            velocity_warned: [false; AXES],
+            acceleration_warned: [false; AXES],
+        }
+    }
+}
+
+impl Default for SafetyState {
+    /// A job reshaped with the trained friction (post's default).
+    fn default() -> Self {
+        SafetyState::new(true)
+    }
+}
+
+/// Checks one section's command (the samples written, the reshaped X or the trajectory itself
+/// under `--no-reshape`) against the profile: an error per axis whose command leaves its
+/// `travel_mm`; once per job and axis, a warning where the desired speeds leave the omega range
+/// of the trained friction and where the command's peak velocity or acceleration exceeds the
+/// axis's limits. Each diagnostic names the block (the span of the move) where it happens.
+pub fn check_section(
+    section: &Section,
+    trajectory: &Trajectory,
+    command: &[[f64; AXES]],
+    profile: &Profile,
+    seen: &mut SafetyState,
+) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
+    let block = |k: usize| block_of(section, trajectory, k);
+    let dt = trajectory.period_s;
+    let moved = trajectory.moved_axes();
+    for (a, ax) in profile.axes.iter().enumerate() {
+        let Some(ax) = ax else { continue };
+        let name = AXIS_NAMES[a];
+        let x: Vec<f64> = command.iter().map(|p| p[a]).collect();
+        if let Some(travel) = ax.travel_mm {
+            diags.extend(check_travel(name, &x, &trajectory.axis(a), travel, &block));
+        }
+        if !moved[a] && x.windows(2).all(|w| w[0] == w[1]) {
+            continue;
+        }
+        if let Some(snn) = ax.friction.as_ref().filter(|_| seen.uses_friction && !seen.range_warned[a]) {
+            let [lo, hi] = snn.trained_range();
+            let xd = trajectory.axis(a);
+            let beyond = (0..xd.len()).find(|&k| {
+                let omega = central_velocity(&xd, k, dt) / ax.model.rg;
+                omega < lo || omega > hi
+            });
+            if let Some(k) = beyond {
+                seen.range_warned[a] = true;
+                let peak = (0..xd.len())
+                    .map(|k| central_velocity(&xd, k, dt) / ax.model.rg)
+                    .fold(0.0f64, |m, w| if w.abs() > m.abs() { w } else { m });
+                diags.push(
+                    Diagnostic::warning(
+                        block(k),
+                        format!(
+                            "axis {name} runs at omega {peak:.0} rad/s, outside the range its friction was trained on \
+                             ({lo:.0} to {hi:.0} rad/s): the friction there is extrapolated"
+                        ),
+                    )
+                    .with_hint(
+                        "log the machine at speeds that cover the job's and train again, \
+                         or lower the feed",
+                    ),
+                );
+            }
+        }
+        if !seen.velocity_warned[a]
+            && let Some((k, peak)) = peak_of(|k| (x[k + 1] - x[k]) / dt, x.len().saturating_sub(1))
+            && peak.abs() > ax.vel_max_mm_s * (1.0 + LIMIT_MARGIN)
+        {
+            seen.velocity_warned[a] = true;
+            diags.push(clip_warning(block(k + 1), name, "velocity", peak.abs(), ax.vel_max_mm_s, "mm/s"));
+        }
+        // At rest before and after the section: the step into its first block counts.
+        let rest = |k: usize| x[k.saturating_sub(1).min(x.len() - 1)];
+        if !seen.acceleration_warned[a]
+            && let Some((k, peak)) = peak_of(|k| (rest(k + 2) - 2.0 * rest(k + 1) + rest(k)) / (dt * dt), x.len())
+            && peak.abs() > ax.acc_max_mm_s2 * (1.0 + LIMIT_MARGIN)
+        {
+            seen.acceleration_warned[a] = true;
+            diags.push(clip_warning(block(k), name, "acceleration", peak.abs(), ax.acc_max_mm_s2, "mm/s^2"));
+        }
+    }
+    diags
+}
+
+/// The span of the move that command sample `k` belongs to; samples past the trajectory (the
+/// tail that brings the command back) belong to the section's last move.
+fn block_of(section: &Section, trajectory: &Trajectory, k: usize) -> Span {
+    let k = k.min(trajectory.points.len().saturating_sub(1));
+    let m = trajectory.move_of_sample(k);
+    section.moves.get(m).or(section.moves.last()).map_or_else(Span::default, |m| m.span)
+}
+
+/// Velocity at sample `k` by central differences, at rest beyond both ends.
+fn central_velocity(x: &[f64], k: usize, dt: f64) -> f64 {
+    let at = |i: isize| x[i.clamp(0, x.len() as isize - 1) as usize];
+    let k = k as isize;
+    (at(k + 1) - at(k - 1)) / (2.0 * dt)
+}
+
+/// The index in `0..n` where `f` is largest in magnitude, and its value there.
+fn peak_of(f: impl Fn(usize) -> f64, n: usize) -> Option<(usize, f64)> {
+    (0..n).map(|k| (k, f(k))).fold(None, |best, (k, v)| match best {
+        Some((_, b)) if f64::abs(b) >= v.abs() => best,
+        _ => Some((k, v)),
+    })
+}
+
+fn clip_warning(span: Span, axis: char, what: &str, peak: f64, limit: f64, unit: &str) -> Diagnostic {
+    Diagnostic::warning(
+        span,
+        format!(
+            "the reshaped command of axis {axis} peaks at {what} {peak:.1} {unit}, above the axis's {limit:.1} {unit}: \
+             a controller that enforces its own limits would clip it and lose the compensation"
+        ),
+    )
+    .with_hint(format!(
+        "raise the controller's {what} limit for dense G93 programs, or lower the feed or the profile's limits"
+    ))
+}
+
+/// An error when an axis's command leaves its travel: at the block of the largest excess.
+fn check_travel(
+    axis: char,
+    command: &[f64],
+    desired: &[f64],
+    [lo, hi]: [f64; 2],
+    block: &impl Fn(usize) -> Span,
+) -> Option<Diagnostic> {
+    let excess = |v: f64| (lo - v).max(v - hi);
+    let (k, worst) = command
+        .iter()
+        .enumerate()
+        .map(|(k, &v)| (k, excess(v)))
+        .fold((0, f64::NEG_INFINITY), |best, cur| if cur.1 > best.1 { cur } else { best });
+    if worst <= TRAVEL_EPS_MM {
+        return None;
+    }
+    let programmed = desired.iter().any(|&v| excess(v) > TRAVEL_EPS_MM);
+    let what = if programmed { "the programmed path" } else { "the reshaped command" };
+    let side = if command[k] < lo { "below" } else { "above" };
+    let hint = if programmed {
+        "move the part or the program's work offset so that the path lies inside the travel".to_string()
+    } else {
+        format!(
+            "the reshaped command leaves the path by up to the tracking error it removes (at a slow reversal, \
+             the friction's share of it): keep the path {worst:.4} mm further from the {axis} limit"
+        )
+    };
+    Some(
+        Diagnostic::error(
+            block(k),
+            format!(
+                "{what} leaves the {axis} travel [{lo}, {hi}] mm by {worst:.4} mm ({axis} {:.4} mm, {side} the limit)",
+                command[k]
+            ),
+        )
+        .with_hint(hint),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Curve, Line, Vec3};
+    use crate::interp::{Feed, Move, OutputMode};
+    use crate::machine;
+
+    const PROFILE: &str = include_str!("../../machines/paper-test1.toml");
+
+    /// A section of straight X moves through `xs` (the move of block i spans bytes 10 i ..
+    /// 10 i + 9), each from rest to rest in `n` periods along a half cosine.
+    fn section(xs: &[f64], n: usize) -> (Section, Trajectory) {
+        let mut moves = Vec::new();
+        let mut points = vec![[xs[0], 0.0, 0.0]];
+        let mut move_end_sample = Vec::new();
+        for (i, w) in xs.windows(2).enumerate() {
+            let (p0, p1) = (Vec3::new(w[0], 0.0, 0.0), Vec3::new(w[1], 0.0, 0.0));
+            moves.push(Move {
+                curve: Curve::Line(Line { p0, p1 }),
+                feed: Feed::Rate { mm_s: 100.0 },
+                line: i as u32 + 2,
+                span: Span::new(10 * i, 10 * i + 9),
+            });
+            for j in 1..=n {
+                let f = 0.5 - 0.5 * (std::f64::consts::PI * j as f64 / n as f64).cos();
+                points.push([w[0] + (w[1] - w[0]) * f, 0.0, 0.0]);
+            }
+            move_end_sample.push(points.len() - 1);
+        }
+        let start = Vec3::new(xs[0], 0.0, 0.0);
+        let output = OutputMode { inch: false, incremental: false, inverse_time: false, feed: None };
+        let s = Section { start, moves, inline: Vec::new(), output };
+        (s, Trajectory { period_s: 1e-3, points, move_end_sample })
+    }
+
+    /// Checks the diagnostics of one section's command (the trajectory plus `offset(k)` on X at
+    /// sample k) as `severity@span.start: message` lines, after `edit`ing the profile; the
+    /// expected lines are matched as prefixes.
+    fn check(
+        xs: &[f64],
+        n: usize,
+        offset: impl Fn(usize) -> f64,
+        edit: impl Fn(&mut Profile),
+        seen: &mut SafetyState,
+        expected: &[&str],
+    ) {
+        let mut profile = machine::load(PROFILE).unwrap();
+        edit(&mut profile);
+        let (s, t) = section(xs, n);
+        let command: Vec<[f64; AXES]> =
+            t.points.iter().enumerate().map(|(k, p)| [p[0] + offset(k), p[1], p[2]]).collect();
+        let got: Vec<String> = check_section(&s, &t, &command, &profile, seen)
+            .iter()
+            .map(|d| format!("{}@{}: {}", if d.is_error() { "error" } else { "warning" }, d.span.start, d.message))
+            .collect();
+        assert_eq!(got.len(), expected.len(), "{got:#?}");
+        for (g, e) in got.iter().zip(expected) {
+            assert!(g.starts_with(e), "{g}\n  does not start with\n{e}");
+        }
+    }
+
+    fn travel(lo: f64, hi: f64) -> impl Fn(&mut Profile) {
+        move |p: &mut Profile| p.axes[0].as_mut().unwrap().travel_mm = Some([lo, hi])
+    }
+
+    #[test]
+    fn a_command_within_everything_is_quiet() {
+        check(&[0.0, 10.0, 5.0], 200, |_| 0.0, travel(-1.0, 11.0), &mut SafetyState::default(), &[]);
+    }
+
+    #[test]
+    fn leaving_the_travel_is_an_error_at_the_worst_block() {
+        // The command overshoots the turn at 10 (sample 200, the end of block 0) by 25 um.
+        let bump = |k: usize| if k == 200 { 0.025 } else { 0.0 };
+        let big = |p: &mut Profile| {
+            travel(-1.0, 10.01)(p);
+            p.axes[0].as_mut().unwrap().acc_max_mm_s2 = 1e6;
+        };
+        check(
+            &[0.0, 10.0, 5.0],
+            200,
+            bump,
+            big,
+            &mut SafetyState::default(),
+            &["error@0: the reshaped command leaves the X travel [-1, 10.01] mm by 0.0150 mm (X 10.0250 mm, above"],
+        );
+        check(
+            &[0.0, 10.0, 5.0],
+            200,
+            |_| 0.0,
+            travel(6.0, 20.0),
+            &mut SafetyState::default(),
+            &["error@0: the programmed path leaves the X travel [6, 20] mm by 6.0000 mm (X 0.0000 mm, below"],
+        );
+    }
+
+    #[test]
+    fn speeds_beyond_the_trained_range_warn_once_per_axis_per_job() {
+        // 16 mm in 100 ms peaks at 251 mm/s, omega 50000 rad/s, beyond the trained 30933; the
+        // range is passed first in block 1 (bytes 10..19).
+        let mut seen = SafetyState::default();
+        let fast = |p: &mut Profile| {
+            let ax = p.axes[0].as_mut().unwrap();
+            (ax.vel_max_mm_s, ax.acc_max_mm_s2) = (1000.0, 1e5);
+        };
+        let warn = "warning@10: axis X runs at omega 50";
+        check(&[0.0, 1.0, 17.0], 100, |_| 0.0, fast, &mut seen, &[warn]);
+        check(&[0.0, 1.0, 17.0], 100, |_| 0.0, fast, &mut seen, &[]);
+        check(&[0.0, 1.0, 17.0], 100, |_| 0.0, fast, &mut SafetyState::default(), &[warn]);
+        // Not when the friction is not used (`--no-reshape`, `--friction none`).
+        check(&[0.0, 1.0, 17.0], 100, |_| 0.0, fast, &mut SafetyState::new(false), &[]);
+    }
+
+    #[test]
+    fn a_command_beyond_the_axis_limits_warns_that_a_controller_would_clip_it() {
+        // A step of 10 um at sample 100 (block 0) adds 10 mm/s to the peak 78.5 mm/s there,
+        // and +-10000 mm/s^2 around it.
+        let step = |k: usize| if k >= 100 { 0.01 } else { 0.0 };
+        let slow = |p: &mut Profile| p.axes[0].as_mut().unwrap().vel_max_mm_s = 80.0;
+        let mut seen = SafetyState::default();
+        check(
+            &[0.0, 10.0, 12.0],
+            200,
+            step,
+            slow,
+            &mut seen,
+            &[
+                "warning@0: the reshaped command of axis X peaks at velocity 88.5 mm/s, above the axis's 80.0 mm/s",
+                "warning@0: the reshaped command of axis X peaks at acceleration 100",
+            ],
+        );
+        check(&[0.0, 10.0, 12.0], 200, step, slow, &mut seen, &[]);
+        // A command that leaves its start point with a step of 5 um more than the path (0.6 um):
+        // 5617 mm/s^2 from rest.
+        let lead = |k: usize| if k >= 1 { 0.005 } else { 0.0 };
+        check(
+            &[0.0, 10.0],
+            200,
+            lead,
+            |_| {},
+            &mut SafetyState::default(),
+            &["warning@0: the reshaped command of axis X peaks at acceleration 5616.8 mm/s^2"],
+        );
+    }
+
+    #[test]
+    fn the_tail_belongs_to_the_last_block() {
+        let (s, t) = section(&[0.0, 1.0, 2.0], 10);
+        assert_eq!(block_of(&s, &t, t.points.len() + 30), Span::new(10, 19));
+        assert_eq!(block_of(&s, &t, 0), Span::new(0, 9));
+    }
+}
