@@ -150,7 +150,8 @@ fn clip_warning(span: Span, axis: char, what: &str, peak: f64, limit: f64, unit:
         ),
     )
     .with_hint(format!(
-        "raise the controller's {what} limit for dense G93 programs, or lower the feed or the profile's limits"
+        "the compensation steps the command's velocity at friction reversals; run dense G93 programs with the \
+         controller's own {what} limit above this peak (or off)"
     ))
 }
 
