@@ -34,7 +34,7 @@ pub fn run(
         let s = &r.selection;
         println!(
             "axis {}: {} of {} samples used (left out: {} standstill or sticking, {} near a reversal, {} misfit, {} at \
-             the ends; window {} samples for a {} mm encoder)",
+             the ends; window {} samples for a {:.3} um encoder)",
             r.axis,
             s.used(),
             r.samples_total,
@@ -43,7 +43,7 @@ pub fn run(
             s.misfit,
             s.edge,
             r.window,
-            r.encoder_mm
+            r.encoder_mm * 1e3
         );
         println!(
             "  omega {:.1} to {:.1} rad/s; SNN fit RMS {:.3} Nm, max error {:.3} Nm ({} pieces); log's kd kick {:+.3}",

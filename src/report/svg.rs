@@ -59,25 +59,38 @@ fn symmetric_range(values: &[f64]) -> f64 {
     if m > 0.0 { m * 1.1 } else { 1.0 }
 }
 
-fn error_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, s: &Series, before: bool) -> DrawResult {
-    let (values, label, color) = if before {
-        (&s.before_um, "before (planned trajectory as command)", RED)
-    } else {
-        (&s.after_um, "after (reshaped command)", BLUE)
-    };
-    let t_end = s.t_s.last().copied().unwrap_or(1.0).max(1e-3);
-    let y = symmetric_range(values);
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// One labelled curve of a chart.
+struct Curve<'a> {
+    label: &'a str,
+    color: RGBColor,
+    points: Vec<(f64, f64)>,
+}
+
+/// A chart of curves with a caption, axis descriptions (with units) and a legend.
+fn line_chart(
+    area: &Area,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    desc: [&str; 2],
+    curves: Vec<Curve>,
+) -> DrawResult {
     let mut chart = ChartBuilder::on(area)
-        .caption(format!("axis {}: tracking error {}", s.axis, if before { "before" } else { "after" }), (FONT, 16))
+        .caption(caption, (FONT, 16))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_end, -y..y)?;
-    chart.configure_mesh().x_desc("time (s)").y_desc("tracking error (um)").label_style((FONT, 12)).draw()?;
-    chart
-        .draw_series(LineSeries::new(s.t_s.iter().copied().zip(values.iter().copied()), &color))?
-        .label(label)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        .build_cartesian_2d(x, y)?;
+    chart.configure_mesh().x_desc(desc[0]).y_desc(desc[1]).label_style((FONT, 12)).draw()?;
+    for c in curves {
+        let color = c.color;
+        chart
+            .draw_series(LineSeries::new(c.points, &color))?
+            .label(c.label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -88,9 +101,28 @@ fn error_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, s: &Serie
     Ok(())
 }
 
+fn error_panel(area: &Area, s: &Series, before: bool) -> DrawResult {
+    let (values, label, color, when) = if before {
+        (&s.before_um, "before (planned trajectory as command)", RED, "before")
+    } else {
+        (&s.after_um, "after (reshaped command)", BLUE, "after")
+    };
+    let t_end = s.t_s.last().copied().unwrap_or(1.0).max(1e-3);
+    let y = symmetric_range(values);
+    let points = s.t_s.iter().copied().zip(values.iter().copied()).collect();
+    line_chart(
+        area,
+        &format!("axis {}: tracking error {when}", s.axis),
+        0.0..t_end,
+        -y..y,
+        ["time (s)", "tracking error (um)"],
+        vec![Curve { label, color, points }],
+    )
+}
+
 /// The path and the command near the largest deviation; `zoom` shows the deviation itself
 /// (command minus path, um) along the window.
-fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &CornerView, zoom: bool) -> DrawResult {
+fn corner_panel(area: &Area, c: &CornerView, zoom: bool) -> DrawResult {
     if zoom {
         let dev: Vec<(f64, f64)> = c
             .path_mm
@@ -100,34 +132,18 @@ fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &Corn
             .map(|(i, (p, q))| (i as f64, ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt() * 1e3))
             .collect();
         let y = dev.iter().fold(0.0f64, |m, d| m.max(d.1)).max(1e-3) * 1.1;
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("command - path near line {} (t = {:.3} s)", c.at.line, c.at.t_s), (FONT, 16))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..dev.len().max(2) as f64, 0.0..y)?;
-        chart
-            .configure_mesh()
-            .x_desc("sample in window (periods)")
-            .y_desc("distance (um)")
-            .label_style((FONT, 12))
-            .draw()?;
-        chart
-            .draw_series(LineSeries::new(dev, &BLUE))?
-            .label("|command - programmed path|")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        return Ok(());
+        let n = dev.len().max(2) as f64;
+        return line_chart(
+            area,
+            &format!("command - path near line {} (t = {:.3} s)", c.at.line, c.at.t_s),
+            0.0..n,
+            0.0..y,
+            ["sample in window (periods)", "distance (um)"],
+            vec![Curve { label: "|command - programmed path|", color: BLUE, points: dev }],
+        );
     }
-    let all = c.path_mm.iter().chain(&c.command_mm);
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for p in all {
+    for p in c.path_mm.iter().chain(&c.command_mm) {
         x0 = x0.min(p[0]);
         x1 = x1.max(p[0]);
         y0 = y0.min(p[1]);
@@ -136,33 +152,16 @@ fn corner_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &Corn
     // Equal scales on both axes, so that the shape of the corner is true.
     let half = ((x1 - x0).max(y1 - y0) * 0.55).max(1e-3);
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let mut chart = ChartBuilder::on(area)
-        .caption(format!("largest command deviation, near line {}", c.at.line), (FONT, 16))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)?;
-    chart
-        .configure_mesh()
-        .x_desc(format!("{} (mm)", c.axes[0]))
-        .y_desc(format!("{} (mm)", c.axes[1]))
-        .label_style((FONT, 12))
-        .draw()?;
     let pts = |v: &[[f64; 2]]| v.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>();
-    chart
-        .draw_series(LineSeries::new(pts(&c.path_mm), &BLACK))?
-        .label("programmed path")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    chart
-        .draw_series(LineSeries::new(pts(&c.command_mm), &BLUE))?
-        .label("reshaped command")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 12))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
+    line_chart(
+        area,
+        &format!("largest command deviation, near line {}", c.at.line),
+        cx - half..cx + half,
+        cy - half..cy + half,
+        [&format!("{} (mm)", c.axes[0]), &format!("{} (mm)", c.axes[1])],
+        vec![
+            Curve { label: "programmed path", color: BLACK, points: pts(&c.path_mm) },
+            Curve { label: "reshaped command", color: BLUE, points: pts(&c.command_mm) },
+        ],
+    )
 }
