@@ -1,9 +1,9 @@
 ; expect: 9:1: error: G81: canned cycles not supported
 ; expect: 10:1: error: G41: cutter radius compensation not supported
+; expect: 11:8: error: rotary axis word A45 in a feed move: rotary axes are not supported yet
 ; expect: 12:1: error: G16: polar coordinates not supported
 ; expect: 13:1: error: G38.2: probing not supported
 ; expect: 14:1: error: subprogram calls (M98) are not supported
-; expect: 11:8: error: rotary axis word A45 in a feed move: rotary axes are not supported yet
 G21 G90 F100
 G0 X0 Y0 Z5
 G81 X10 Y10 Z-2 R1

@@ -11,11 +11,12 @@ use crate::interp::{self, Toolpath};
 use crate::syntax;
 
 /// Parse and interpret: the front end shared by every command. The diagnostics of both
-/// stages, in source order within each.
+/// stages together, in source order (a stable sort: on one line, the parser's first).
 pub fn front_end(src: &str, options: &interp::Options) -> (Toolpath, Vec<Diagnostic>) {
     let (program, mut diags) = syntax::parse(src);
     let (toolpath, more) = interp::interpret(&program, src, options);
     diags.extend(more);
+    diags.sort_by_key(|d| d.span.start);
     (toolpath, diags)
 }
 
