@@ -88,7 +88,12 @@ pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Di
             sample::sample_planned(&path, &prof, limits.period_s, start, end)
         };
         let offset = traj.points.len() - 1;
-        traj.points.extend_from_slice(&run.points[1..]);
+        if offset == 0 && run.points.first() == traj.points.first() {
+            // The first run starts at the section's start: its samples are the trajectory's.
+            traj.points = run.points;
+        } else {
+            traj.points.extend_from_slice(&run.points[1..]);
+        }
         traj.move_end_sample.extend(run.move_end.iter().map(|k| k + offset));
         first += len;
     }
@@ -200,6 +205,14 @@ mod tests {
         assert_eq!(t.move_end_sample, vec![n - 3, n - 1]);
         assert_eq!(t.points[n - 3], [1.0, 0.0, 0.0]);
         assert_eq!(t.points[n - 2], [1.0, 0.1, 0.0]);
+    }
+
+    #[test]
+    fn moves_of_a_few_nanometres_still_end_at_their_end_point() {
+        let (a, b) = ([1e-9, 0.0, 0.0], [2e-9, 0.0, 0.0]);
+        let t = plan(vec![line([0.0; 3], a, R150), line(a, b, R150)]);
+        assert_eq!(t.points.first().unwrap(), &[0.0; 3]);
+        assert_eq!(t.points.last().unwrap(), &b);
     }
 
     #[test]

@@ -10,6 +10,7 @@ use super::topp::Profile;
 use crate::AXES;
 use crate::geometry::Vec3;
 use crate::interp::{Feed, Move};
+use rayon::prelude::*;
 
 /// The speed of the fallback for an interval the profile leaves at rest at both ends, mm/s.
 const CREEP_MM_S: f64 = 1.0;
@@ -69,49 +70,64 @@ pub fn sample_planned(path: &Path, prof: &Profile, period_s: f64, start: Vec3, e
     let n = nodes.len();
     let mut move_end = vec![0; path.move_end_s.len()];
     if n < 2 {
-        return RunSamples { points: vec![arr(start)], move_end };
+        // A run too short to plan (moves of a few nm): it still ends at its programmed end.
+        let mut points = vec![arr(start)];
+        if end != start {
+            points.push(arr(end));
+        }
+        return RunSamples { points, move_end };
     }
-    let mut t = vec![0.0; n];
-    for i in 0..n - 1 {
+    // The time at each node, t_{i+1} = t_i + dt_i, summed once for the total and again (the
+    // same sums, so the same values) as the samples advance, rather than kept per node.
+    // A profile whose time is not finite (speeds that underflow on a degenerate curve) is
+    // crossed at the creep speed throughout rather than sampled into an endless vector.
+    let dt_of = |i: usize, creep: bool| {
         let ds = nodes[i + 1].s - nodes[i].s;
         let sum = prof.v[i].sqrt() + prof.v[i + 1].sqrt();
         // Both ends at rest cannot happen on a planned interval (every piece has a node that
         // may move between its ends); should it, cross the interval at a slow constant speed.
-        let dt = if ds <= 0.0 {
+        if ds <= 0.0 {
             0.0
-        } else if sum > 0.0 {
+        } else if sum > 0.0 && !creep {
             2.0 * ds / sum
         } else {
             ds / CREEP_MM_S
-        };
-        t[i + 1] = t[i] + dt;
-    }
-    let total = t[n - 1];
+        }
+    };
+    let total = (0..n - 1).fold(0.0, |t, i| t + dt_of(i, false));
+    let creep = (total / period_s).partial_cmp(&1e9) != Some(std::cmp::Ordering::Less);
+    let total = if creep { (0..n - 1).fold(0.0, |t, i| t + dt_of(i, true)) } else { total };
     let steps = periods(total, period_s);
     let lambda = total / (steps as f64 * period_s);
-    let mut points = Vec::with_capacity(steps + 1);
+    // Each sample's interval and arc length, in order (cheap); then its point on the curve
+    // (the costly part), in parallel: the same values whatever the scheduling.
+    let mut at = Vec::with_capacity(steps + 1);
     let (mut i, mut next) = (0, 0);
-    for k in 0..=steps {
-        if k == steps {
-            points.push(arr(end));
-            mark_move_ends(&path.move_end_s, f64::INFINITY, k, &mut next, &mut move_end);
-            break;
-        }
+    // t_i and t_{i+1}.
+    let (mut t0, mut t1) = (0.0, dt_of(0, creep));
+    for k in 0..steps {
         let tau = lambda * k as f64 * period_s;
-        while i < n - 2 && t[i + 1] <= tau {
+        while i < n - 2 && t1 <= tau {
             i += 1;
+            t0 = t1;
+            t1 = t0 + dt_of(i, creep);
         }
-        let tl = tau - t[i];
+        let tl = tau - t0;
         let (n0, n1) = (&nodes[i], &nodes[i + 1]);
-        let s = if prof.v[i] == 0.0 && prof.v[i + 1] == 0.0 {
+        let s = if creep || (prof.v[i] == 0.0 && prof.v[i + 1] == 0.0) {
             n0.s + CREEP_MM_S * tl
         } else {
-            n0.s + prof.v[i].sqrt() * tl + 0.5 * prof.acc[i] * tl * tl
+            n0.s + prof.v[i].sqrt() * tl + 0.5 * prof.acc(nodes, i) * tl * tl
         };
         let s = s.clamp(n0.s, n1.s.max(n0.s));
-        points.push(if k == 0 { arr(start) } else { arr(point_at(path, i, s)) });
+        at.push((i, s));
         mark_move_ends(&path.move_end_s, s, k, &mut next, &mut move_end);
     }
+    mark_move_ends(&path.move_end_s, f64::INFINITY, steps, &mut next, &mut move_end);
+    let mut points: Vec<[f64; AXES]> = Vec::with_capacity(steps + 1);
+    points.push(arr(start));
+    points.par_extend(at[1..].par_iter().with_min_len(4096).map(|&(i, s)| arr(point_at(path, i, s))));
+    points.push(arr(end));
     RunSamples { points, move_end }
 }
 

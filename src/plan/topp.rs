@@ -10,10 +10,22 @@
 use super::path::{ACC_MARGIN, Node};
 use crate::AXES;
 
-/// The profile: v at every node, sddot on every interval.
+/// The profile: v at every node (sddot on every interval follows from it, [`Profile::acc`]).
 pub struct Profile {
     pub v: Vec<f64>,
-    pub acc: Vec<f64>,
+}
+
+impl Profile {
+    /// sddot on the interval from node `i` (0 on a join).
+    #[inline]
+    pub fn acc(&self, nodes: &[Node], i: usize) -> f64 {
+        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        if is_join(n0, n1) {
+            return 0.0;
+        }
+        let ds2 = 2.0 * (n1.s - n0.s);
+        (self.v[i + 1] - self.v[i]) / ds2
+    }
 }
 
 /// The bands of one interval and the cap on v_i they imply.
@@ -67,7 +79,7 @@ pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
     let n = nodes.len();
     let mut k = vec![0.0; n];
     if n == 0 {
-        return Profile { v: k, acc: Vec::new() };
+        return Profile { v: k };
     }
     k[n - 1] = nodes[n - 1].cap.max(0.0);
     for i in (0..n - 1).rev() {
@@ -91,13 +103,12 @@ pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
         }
         k[i] = ub.max(0.0);
     }
-    let mut v = vec![0.0; n];
-    let mut sacc = vec![0.0; n - 1];
-    v[0] = k[0];
+    // The forward pass overwrites the bound k[i + 1] with v[i + 1] once it has read it.
+    let mut v = k;
     for i in 0..n - 1 {
         let (n0, n1) = (&nodes[i], &nodes[i + 1]);
         if is_join(n0, n1) {
-            v[i + 1] = v[i].min(k[i + 1]);
+            v[i + 1] = v[i].min(v[i + 1]);
             continue;
         }
         let ds2 = 2.0 * (n1.s - n0.s);
@@ -106,9 +117,8 @@ pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
         for j in 0..b.n {
             hi = hi.min(b.c[j] + b.d[j] * v[i]);
         }
-        let u = hi.min((k[i + 1] - v[i]) / ds2);
+        let u = hi.min((v[i + 1] - v[i]) / ds2);
         v[i + 1] = (v[i] + ds2 * u).max(0.0);
-        sacc[i] = (v[i + 1] - v[i]) / ds2;
     }
-    Profile { v, acc: sacc }
+    Profile { v }
 }

@@ -52,6 +52,8 @@ pub(crate) fn pid_law<F: Friction + ?Sized>(x: &[f64], dt: f64, m: &AxisModel, f
     let k_drive = m.rg * kakt;
     let mut e = vec![0.0; n];
     let (mut ek, mut ie) = (0.0, 0.0);
+    let h_std = dt / STAGE1_SUBSTEPS as f64;
+    let std_map = substep_map(h_std, m);
     for k in 0..n.saturating_sub(1) {
         let (v0, v1) = (v[k], v[k + 1]);
         let acc = (v1 - v0) / dt;
@@ -72,20 +74,49 @@ pub(crate) fn pid_law<F: Friction + ?Sized>(x: &[f64], dt: f64, m: &AxisModel, f
                 continue;
             }
             let h = (t1 - t0) / STAGE1_SUBSTEPS as f64;
-            let rhs = |tau: f64, e: f64, ie: f64| ((u(tau, dir) - m.kp * e - m.ki * ie) / m.kd, e);
+            let map = if h == h_std { std_map } else { substep_map(h, m) };
+            // The end of one sub-step is the start of the next: u there is evaluated once.
+            let mut u_end: Option<(f64, f64)> = None;
             for j in 0..STAGE1_SUBSTEPS {
                 let t = t0 + j as f64 * h;
-                let k1 = rhs(t, ek, ie);
-                let k2 = rhs(t + 0.5 * h, ek + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
-                let k3 = rhs(t + 0.5 * h, ek + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
-                let k4 = rhs(t + h, ek + h * k3.0, ie + h * k3.1);
-                ek += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-                ie += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+                let ua = match u_end {
+                    Some((tau, val)) if tau == t => val,
+                    _ => u(t, dir),
+                };
+                let um = u(t + 0.5 * h, dir);
+                let ue = u(t + h, dir);
+                u_end = Some((t + h, ue));
+                let z = [ek, ie, ua, um, ue];
+                let dot = |c: &[f64; 5]| (c[0] * z[0] + c[1] * z[1]) + (c[2] * z[2] + c[3] * z[3] + c[4] * z[4]);
+                (ek, ie) = (dot(&map[0]), dot(&map[1]));
             }
         }
         e[k + 1] = ek;
     }
     (e, EndState { e: ek, ie })
+}
+
+/// One RK4 step of length `h` of the PID law kd e' + kp e + ki ie = u, ie' = e, as the linear
+/// map it is of (e, ie, u at the start, middle and end of the step): row 0 gives e, row 1 ie.
+/// Its coefficients come from the step itself on unit inputs, so applying it costs ten
+/// products and no division (the step divides by kd at every stage).
+fn substep_map(h: f64, m: &AxisModel) -> [[f64; 5]; 2] {
+    let step = |z: [f64; 5]| {
+        let (e, ie) = (z[0], z[1]);
+        let rhs = |u: f64, e: f64, ie: f64| ((u - m.kp * e - m.ki * ie) / m.kd, e);
+        let k1 = rhs(z[2], e, ie);
+        let k2 = rhs(z[3], e + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
+        let k3 = rhs(z[3], e + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
+        let k4 = rhs(z[4], e + h * k3.0, ie + h * k3.1);
+        (e + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0), ie + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1))
+    };
+    let mut map = [[0.0; 5]; 2];
+    for i in 0..5 {
+        let mut z = [0.0; 5];
+        z[i] = 1.0;
+        (map[0][i], map[1][i]) = step(z);
+    }
+    map
 }
 
 /// The sampled model the reshaper inverts: the twin's `servo::step` with the reshaper's
@@ -124,21 +155,30 @@ impl<F: Friction + ?Sized> Sampled<'_, F> {
 /// command correction whose response is `r`, smoothed by Q.
 fn learn(r: &[f64], dt: f64, m: &AxisModel, out: &mut Vec<f64>) {
     let n = r.len();
+    out.clear();
+    if n == 0 {
+        return;
+    }
     let at = |k: isize| r[k.clamp(0, n as isize - 1) as usize];
     let k_drive = m.rg * m.ka * m.kt;
-    let du: Vec<f64> = (0..n as isize)
-        .map(|k| {
-            let rv = (at(k + 1) - at(k - 1)) / (2.0 * dt);
-            let ra = (at(k + 1) - 2.0 * at(k) + at(k - 1)) / (dt * dt);
-            (m.J * ra + m.B * rv) / k_drive
-        })
-        .collect();
-    let mut de = vec![0.0; n];
-    let (mut e, mut ie) = (0.0, 0.0);
-    let h = dt / STAGE1_SUBSTEPS as f64;
-    for k in 0..n.saturating_sub(1) {
-        let slope = (du[k + 1] - du[k]) / dt;
-        let rhs = |tau: f64, e: f64, ie: f64| ((du[k] + slope * tau - m.kp * e - m.ki * ie) / m.kd, e);
+    // The input correction at sample k, computed as the integration reaches it (no buffer).
+    let du = |k: usize| {
+        let k = k as isize;
+        let rv = (at(k + 1) - at(k - 1)) / (2.0 * dt);
+        let ra = (at(k + 1) - 2.0 * at(k) + at(k - 1)) / (dt * dt);
+        (m.J * ra + m.B * rv) / k_drive
+    };
+    // First the unfiltered correction r + de into `out`, then Q in place.
+    out.reserve(n);
+    out.push(r[0] + 0.0);
+    // The period's STAGE1_SUBSTEPS RK4 steps of this linear, time-invariant ODE (input linear
+    // within the period) are one linear map of (e, ie, du_k, slope): its coefficients come
+    // from running those steps on unit inputs, so each period costs eight products and no
+    // division (the steps themselves divide by kd at every stage).
+    let period = |e: f64, ie: f64, du0: f64, slope: f64| {
+        let (mut e, mut ie) = (e, ie);
+        let h = dt / STAGE1_SUBSTEPS as f64;
+        let rhs = |tau: f64, e: f64, ie: f64| ((du0 + slope * tau - m.kp * e - m.ki * ie) / m.kd, e);
         for j in 0..STAGE1_SUBSTEPS {
             let t = j as f64 * h;
             let k1 = rhs(t, e, ie);
@@ -148,15 +188,33 @@ fn learn(r: &[f64], dt: f64, m: &AxisModel, out: &mut Vec<f64>) {
             e += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
             ie += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
         }
-        de[k + 1] = e;
+        (e, ie)
+    };
+    let (c_e, c_ie, c_du, c_slope) = (
+        period(1.0, 0.0, 0.0, 0.0),
+        period(0.0, 1.0, 0.0, 0.0),
+        period(0.0, 0.0, 1.0, 0.0),
+        period(0.0, 0.0, 0.0, 1.0),
+    );
+    let (mut e, mut ie) = (0.0, 0.0);
+    let mut du0 = du(0);
+    for k in 0..n - 1 {
+        let du1 = du(k + 1);
+        let slope = (du1 - du0) / dt;
+        (e, ie) = (
+            c_e.0 * e + c_ie.0 * ie + (c_du.0 * du0 + c_slope.0 * slope),
+            c_e.1 * e + c_ie.1 * ie + (c_du.1 * du0 + c_slope.1 * slope),
+        );
+        out.push(r[k + 1] + e);
+        du0 = du1;
     }
-    let raw: Vec<f64> = (0..n).map(|k| r[k] + de[k]).collect();
-    out.clear();
-    out.extend((0..n).map(|k| {
-        let prev = if k > 0 { raw[k - 1] } else { 0.0 };
-        let next = if k + 1 < n { raw[k + 1] } else { raw[k] };
-        0.25 * prev + 0.5 * raw[k] + 0.25 * next
-    }));
+    let mut prev = 0.0;
+    for k in 0..n {
+        let raw = out[k];
+        let next = if k + 1 < n { out[k + 1] } else { raw };
+        out[k] = 0.25 * prev + 0.5 * raw + 0.25 * next;
+        prev = raw;
+    }
 }
 
 /// What the learning iteration reached.
@@ -386,6 +444,27 @@ mod tests {
             }
         }
         worst
+    }
+
+    #[test]
+    fn the_substep_map_is_the_rk4_step() {
+        let m = machine(0.003, 0.006);
+        let h = 5e-4;
+        let map = substep_map(h, &m);
+        let (e, ie, u) = (1.3e-3, -2.1e-6, [0.7, -0.4, 2.5]);
+        let rhs = |u: f64, e: f64, ie: f64| ((u - m.kp * e - m.ki * ie) / m.kd, e);
+        let k1 = rhs(u[0], e, ie);
+        let k2 = rhs(u[1], e + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
+        let k3 = rhs(u[1], e + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
+        let k4 = rhs(u[2], e + h * k3.0, ie + h * k3.1);
+        let direct = [
+            e + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0),
+            ie + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
+        ];
+        for (row, want) in map.iter().zip(direct) {
+            let got = row[0] * e + row[1] * ie + row[2] * u[0] + row[3] * u[1] + row[4] * u[2];
+            assert!((got - want).abs() <= 1e-15 * want.abs().max(1e-9), "{got} vs {want}");
+        }
     }
 
     #[test]

@@ -14,8 +14,9 @@ const FINE: f64 = 1.0 / 8.0;
 struct Grid {
     lo: f64,
     inv_h: f64,
-    pos: Vec<f64>,
-    neg: Vec<f64>,
+    /// Both branches, index `i + (INTERVALS + 1) * usize::from(dir > 0.0)`: one slice, so
+    /// the look-up picks its branch by an offset rather than a branch.
+    both: Vec<f64>,
 }
 
 impl Grid {
@@ -25,12 +26,14 @@ impl Grid {
         Grid {
             lo: -half_width,
             inv_h: 1.0 / h,
-            pos: (0..=INTERVALS).map(|i| f.torque_branch(at(i), 1.0)).collect(),
-            neg: (0..=INTERVALS).map(|i| f.torque_branch(at(i), -1.0)).collect(),
+            both: (0..=INTERVALS)
+                .map(|i| f.torque_branch(at(i), -1.0))
+                .chain((0..=INTERVALS).map(|i| f.torque_branch(at(i), 1.0)))
+                .collect(),
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn get(&self, omega: f64, dir: f64) -> Option<f64> {
         let s = (omega - self.lo) * self.inv_h;
         if !(0.0..INTERVALS as f64).contains(&s) {
@@ -38,8 +41,9 @@ impl Grid {
         }
         let i = s as usize;
         let t = s - i as f64;
-        let v = if dir > 0.0 { &self.pos } else { &self.neg };
-        Some(v[i] + t * (v[i + 1] - v[i]))
+        let v = &self.both[(INTERVALS + 1) * usize::from(dir > 0.0)..];
+        let (a, b) = (v[i], v[i + 1]);
+        Some(a + t * (b - a))
     }
 }
 
@@ -71,12 +75,24 @@ impl Friction for Table<'_> {
         self.breakaway[usize::from(dir > 0.0)]
     }
 
-    #[inline]
+    #[inline(always)]
     fn torque_branch(&self, omega: f64, dir: f64) -> f64 {
-        self.fine
-            .get(omega, dir)
-            .or_else(|| self.coarse.get(omega, dir))
-            .unwrap_or_else(|| self.f.torque_branch(omega, dir))
+        match self.fine.get(omega, dir) {
+            Some(t) => t,
+            None => match self.coarse.get(omega, dir) {
+                Some(t) => t,
+                None => self.outside(omega, dir),
+            },
+        }
+    }
+}
+
+impl Table<'_> {
+    /// Beyond both grids: the model itself (rare; kept out of the model's inner loop).
+    #[cold]
+    #[inline(never)]
+    fn outside(&self, omega: f64, dir: f64) -> f64 {
+        self.f.torque_branch(omega, dir)
     }
 }
 
