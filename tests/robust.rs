@@ -287,6 +287,8 @@ proptest! {
 
 /// Hand-written nasty programs.
 const NASTY: &[&str] = &[
+    // Weights 1e-9 and 1e6 side by side: the arc-length quadrature must stop at its budget.
+    "G21 G90\nG0 X0 Y0\nG6.2 P3 K0 X0 Y0 R1 F600\nK0 X1 Y1 R0.000000001\nK0 X2 Y0 R1000000\nK1\nK1\nK1\nM30\n",
     "G1 X0 Y0 F100\n",
     "G0 X0 Y0\nG1 X0 Y0 F100\nG1 X0 Y0\nM2\n",
     "G0 X0 Y0\nG2 X0 Y0 I0 J0 F100\n",

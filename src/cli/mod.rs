@@ -75,19 +75,39 @@ fn write_stdout(content: &[u8]) -> CmdResult {
 
 /// Temporary file in the same folder, then rename over the target.
 pub fn write_atomic(path: &Path, content: &[u8]) -> CmdResult {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| file_error(path, "not a file name"))?;
-    let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(content)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        file_error(path, format!("cannot write: {e}"))
-    })
+    write_all_atomic(&[(path, content)])
+}
+
+/// Several files, all or none: every one is written to a temporary file beside its target
+/// first, and only when all are written are they renamed over their targets.
+pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> CmdResult {
+    let mut temps: Vec<std::path::PathBuf> = Vec::new();
+    let cleanup = |temps: &[std::path::PathBuf]| {
+        for t in temps {
+            let _ = std::fs::remove_file(t);
+        }
+    };
+    for &(path, content) in files {
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let Some(name) = path.file_name() else {
+            cleanup(&temps);
+            return Err(file_error(path, "not a file name"));
+        };
+        let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+        let written = std::fs::File::create(&tmp).and_then(|mut f| f.write_all(content).and_then(|_| f.sync_all()));
+        temps.push(tmp);
+        if let Err(e) = written {
+            cleanup(&temps);
+            return Err(file_error(path, format!("cannot write: {e}")));
+        }
+    }
+    for (i, (&(path, _), tmp)) in files.iter().zip(&temps).enumerate() {
+        if let Err(e) = std::fs::rename(tmp, path) {
+            cleanup(&temps[i..]);
+            return Err(file_error(path, format!("cannot write: {e}")));
+        }
+    }
+    Ok(())
 }
 
 /// The library's options for `post` from the command line (shared by `post` and `batch`, so

@@ -6,7 +6,8 @@ use gcode_reshape::pipeline::post::{Keep, PostOutput, post_with};
 use gcode_reshape::report;
 
 use super::{
-    CmdResult, Failed, MotionProgress, file_error, load_profile, post_options, print_diags, read_text, write_output,
+    CmdResult, Failed, MotionProgress, file_error, load_profile, post_options, print_diags, read_text,
+    write_all_atomic, write_output,
 };
 use crate::PostArgs;
 
@@ -35,11 +36,14 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
         }
     };
     print_diags(input, &src, &out.warnings);
-    write_output(output, out.text.as_bytes())?;
-    if let (Some(path), Some(svg)) = (&args.report, report_kind) {
-        let r = out.report(&profile);
-        let text = if svg { report::svg(&r) } else { report::json(&r) };
-        write_output(Some(path), text.as_bytes())?;
+    let Some((path, svg)) = args.report.as_deref().zip(report_kind) else {
+        return write_output(output, out.text.as_bytes());
+    };
+    let r = out.report(&profile);
+    let report = if svg { report::svg(&r) } else { report::json(&r) };
+    // The program and its report are written together or not at all.
+    match output.filter(|o| o.as_os_str() != "-") {
+        Some(o) => write_all_atomic(&[(o, out.text.as_bytes()), (path, report.as_bytes())]),
+        None => write_all_atomic(&[(path, report.as_bytes())]).and_then(|()| write_output(None, out.text.as_bytes())),
     }
-    Ok(())
 }

@@ -36,20 +36,26 @@ pub fn gauss3(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64) -> f64 {
     sum * h
 }
 
+/// Most bisections one integral may make: a near-singular curve (NURBS weights of 1e-9 and
+/// 1e6 side by side) must cost milliseconds, not minutes; smooth curves stop far earlier.
+const BISECTIONS: u32 = 1 << 14;
+
 /// Integral of `f` over [a, b] to within about `tol` (absolute), by bisection where the
 /// 5-point rule on the halves disagrees with the rule on the whole.
 pub fn integrate(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
     let whole = gauss5(f, a, b);
-    refine(f, a, b, whole, tol, 0)
+    let mut budget = BISECTIONS;
+    refine(f, a, b, whole, tol, 0, &mut budget)
 }
 
-fn refine(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64, whole: f64, tol: f64, depth: u32) -> f64 {
+fn refine(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64, whole: f64, tol: f64, depth: u32, budget: &mut u32) -> f64 {
     let m = 0.5 * (a + b);
     let (left, right) = (gauss5(f, a, m), gauss5(f, m, b));
-    if (left + right - whole).abs() <= tol || depth >= 40 || m <= a || m >= b {
+    if (left + right - whole).abs() <= tol || depth >= 40 || m <= a || m >= b || *budget == 0 {
         return left + right;
     }
-    refine(f, a, m, left, 0.5 * tol, depth + 1) + refine(f, m, b, right, 0.5 * tol, depth + 1)
+    *budget -= 1;
+    refine(f, a, m, left, 0.5 * tol, depth + 1, budget) + refine(f, m, b, right, 0.5 * tol, depth + 1, budget)
 }
 
 #[cfg(test)]
@@ -66,5 +72,21 @@ mod tests {
         check(|x| x.powi(9), 0.0, 1.0, 0.1);
         check(f64::sin, 0.0, std::f64::consts::PI, 2.0);
         check(|x| (1.0 - x * x).max(0.0).sqrt(), -1.0, 1.0, std::f64::consts::FRAC_PI_2);
+    }
+
+    #[test]
+    fn a_nearly_singular_integrand_stops_at_the_budget() {
+        let mut calls = 0u64;
+        let got = integrate(
+            &mut |x: f64| {
+                calls += 1;
+                1.0 / (x.abs() + 1e-300)
+            },
+            -1.0,
+            1.0,
+            1e-12,
+        );
+        assert!(got.is_finite() && got > 0.0);
+        assert!(calls < 20 * u64::from(BISECTIONS), "{calls} evaluations");
     }
 }
