@@ -88,6 +88,9 @@ pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> CmdResult {
         }
     };
     for &(path, content) in files {
+        if is_special(path) {
+            continue;
+        }
         let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let Some(name) = path.file_name() else {
             cleanup(&temps);
@@ -101,13 +104,28 @@ pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> CmdResult {
             return Err(file_error(path, format!("cannot write: {e}")));
         }
     }
-    for (i, (&(path, _), tmp)) in files.iter().zip(&temps).enumerate() {
+    let regular = files.iter().filter(|(path, _)| !is_special(path));
+    for (i, (&(path, _), tmp)) in regular.zip(&temps).enumerate() {
         if let Err(e) = std::fs::rename(tmp, path) {
             cleanup(&temps[i..]);
             return Err(file_error(path, format!("cannot write: {e}")));
         }
     }
+    // A device or a pipe (`-o /dev/null`) is written in place: renaming over it would
+    // replace the device with a plain file.
+    for &(path, content) in files.iter().filter(|(path, _)| is_special(path)) {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .and_then(|mut f| f.write_all(content))
+            .map_err(|e| file_error(path, format!("cannot write: {e}")))?;
+    }
     Ok(())
+}
+
+/// An existing target that is neither a regular file nor a folder: a device, a pipe, a socket.
+fn is_special(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
 }
 
 /// The library's options for `post` from the command line (shared by `post` and `batch`, so

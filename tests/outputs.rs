@@ -1,0 +1,47 @@
+//! Output targets that are not regular files: `-o` onto a pipe (or a device such as
+//! /dev/null) is written in place, never replaced by a plain file.
+
+use std::io::Read as _;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_gcode-reshape");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+#[test]
+fn a_pipe_stays_a_pipe() {
+    let dir = std::env::temp_dir().join(format!("gcode-reshape-fifo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("out.fifo");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    if !made.is_ok_and(|s| s.success()) {
+        println!("note: no mkfifo here; skipped");
+        return;
+    }
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            let mut text = Vec::new();
+            std::fs::File::open(&fifo).unwrap().read_to_end(&mut text).unwrap();
+            text
+        })
+    };
+    let args = |out: &str| {
+        vec![
+            "post".to_string(),
+            format!("{ROOT}/samples/corners.nc"),
+            "--machine".into(),
+            format!("{ROOT}/machines/paper-test1.toml"),
+            "--no-reshape".into(),
+            "-o".into(),
+            out.to_string(),
+        ]
+    };
+    let run = Command::new(BIN).args(args(fifo.to_str().unwrap())).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let through_pipe = reader.join().unwrap();
+    let to_stdout = Command::new(BIN).args(args("-")).output().unwrap();
+    assert_eq!(through_pipe, to_stdout.stdout);
+    use std::os::unix::fs::FileTypeExt as _;
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "the pipe was replaced by a file");
+    let _ = std::fs::remove_dir_all(&dir);
+}
