@@ -3,26 +3,15 @@
 //! steps over a wavy surface with corner blending (0.01 mm).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use gcode_reshape::AXES;
 use gcode_reshape::diag::Span;
 use gcode_reshape::geometry::{Curve, Line, Vec3};
 use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
-use gcode_reshape::plan::{Limits, plan_section};
+use gcode_reshape::plan::plan_section;
 
 #[path = "../tests/planner/butterfly.rs"]
 mod butterfly;
 
-fn limits(corner_tolerance_mm: f64) -> Limits {
-    Limits {
-        period_s: 1e-3,
-        feed_max_mm_s: 150.0,
-        chord_error_mm: 0.001,
-        corner_tolerance_mm,
-        vel_max_mm_s: [150.0; AXES],
-        acc_max_mm_s2: [3000.0; AXES],
-        jerk_max_mm_s3: [None; AXES],
-    }
-}
+use butterfly::paper_limits as limits;
 
 fn section(moves: Vec<Move>) -> Section {
     Section {

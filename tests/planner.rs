@@ -6,23 +6,13 @@
 #[path = "planner/butterfly.rs"]
 mod butterfly;
 
+use butterfly::paper_limits;
+
 use gcode_reshape::AXES;
 use gcode_reshape::diag::Span;
 use gcode_reshape::geometry::{Arc, Curve, Line, Plane, Vec3};
 use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
 use gcode_reshape::plan::{Limits, Trajectory, plan_section};
-
-fn paper_limits(corner_tolerance_mm: f64) -> Limits {
-    Limits {
-        period_s: 1e-3,
-        feed_max_mm_s: 150.0,
-        chord_error_mm: 0.001,
-        corner_tolerance_mm,
-        vel_max_mm_s: [150.0; AXES],
-        acc_max_mm_s2: [3000.0; AXES],
-        jerk_max_mm_s3: [None; AXES],
-    }
-}
 
 fn mv(curve: Curve, feed: Feed) -> Move {
     Move { curve, feed, line: 1, span: Span::default() }

@@ -1,7 +1,9 @@
 //! The butterfly NURBS of ../shared/data/butterfly.toml (Fig. 7 of the seed paper): cubic,
 //! planar, 51 control points; length 382.860 mm. A fixture shared by tests and benches.
 
+use gcode_reshape::AXES;
 use gcode_reshape::geometry::{Nurbs, Vec3};
+use gcode_reshape::plan::Limits;
 
 pub const KNOTS: [f64; 55] = [
     0.0, 0.0, 0.0, 0.0, 0.0083, 0.015, 0.0361, 0.0855, 0.1293, 0.1509, 0.1931, 0.2273, 0.2435, 0.2561, 0.2692, 0.2889,
@@ -74,5 +76,19 @@ pub fn nurbs() -> Nurbs {
         knots: KNOTS.to_vec(),
         points: POINTS.iter().map(|p| Vec3::new(p[0], p[1], 0.0)).collect(),
         weights: WEIGHTS.to_vec(),
+    }
+}
+
+/// The seed paper's limits: 1 ms, 150 mm/s feed and axis speed, 3000 mm/s^2 per axis, 1 um
+/// chord error, no jerk limit.
+pub fn paper_limits(corner_tolerance_mm: f64) -> Limits {
+    Limits {
+        period_s: 1e-3,
+        feed_max_mm_s: 150.0,
+        chord_error_mm: 0.001,
+        corner_tolerance_mm,
+        vel_max_mm_s: [150.0; AXES],
+        acc_max_mm_s2: [3000.0; AXES],
+        jerk_max_mm_s3: [None; AXES],
     }
 }
