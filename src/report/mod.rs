@@ -103,10 +103,12 @@ impl Acc {
     fn new() -> Self {
         Acc { max: 0.0, at: At::default(), sum_sq: 0.0, n: 0 }
     }
-    fn add(&mut self, v: f64, at: At) {
+    /// `at` is asked only when `v` is a new largest value: finding a sample's block is a
+    /// search, and most samples are not the largest.
+    fn add(&mut self, v: f64, at: impl FnOnce() -> At) {
         if v.abs() > self.max {
             self.max = v.abs();
-            self.at = at;
+            self.at = at();
         }
         self.sum_sq += v * v;
         self.n += 1;
@@ -260,8 +262,8 @@ impl<'p> Builder<'p> {
             {
                 for (k, ((&x, &pb), &pa)) in desired.iter().zip(&pos_before).zip(&pos_after).enumerate() {
                     let (b, e) = (x - pb, x - pa);
-                    before.add(b, at(k));
-                    after.add(e, at(k));
+                    before.add(b, || at(k));
+                    after.add(e, || at(k));
                     fig.series.t_s.push(t0 + k as f64 * dt);
                     fig.series.before_um.push(b * 1e3);
                     fig.series.after_um.push(e * 1e3);
@@ -273,7 +275,7 @@ impl<'p> Builder<'p> {
                 if best.is_none_or(|(bd, _)| d.abs() > bd) {
                     best = Some((d.abs(), k));
                 }
-                fig.dev.add(d, at(k));
+                fig.dev.add(d, || at(k));
                 if k >= 1 {
                     fig.vel_peak = fig.vel_peak.max(((command[k] - command[k - 1]) / dt).abs());
                 }
