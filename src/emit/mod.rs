@@ -106,9 +106,9 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let mut feed = String::new();
     push_shortest(&mut feed, 60000.0 / format.period_ms);
     let scale = if s.output.inch { 1.0 / 25.4 } else { 1.0 };
-    // Inches get one more digit, so that a G20 program keeps at least the resolution the
-    // profile's decimals give in mm (4 decimals: 0.1 um in mm, 0.25 um in inches).
-    let d = format.decimals + u32::from(s.output.inch);
+    // SPEC.md: `decimals` digits in every emitted coordinate, inches too (4 decimals of an
+    // inch are 2.54 um: a G20 profile wants decimals = 5).
+    let d = format.decimals;
     let pow = 10f64.powi(d as i32);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
@@ -186,7 +186,7 @@ mod tests {
         let out = OutputMode { inch: true, incremental: true, inverse_time: true, feed: Some(10.0) };
         // 0.0254 mm steps are 0.001 in; the increments sum to the rounded end exactly.
         let cmd = [[0.0, 0.0, 0.0], [0.0254, 0.0, 0.0], [0.0508, 0.0, 0.0], [0.127, 0.0, 0.0]];
-        check(out, &cmd, &[0, 3], "G93\n(after move 0)\nG1 X0.00100 F60000\nG1 X0.00100 F60000\nG1 X0.00300 F60000\n");
+        check(out, &cmd, &[0, 3], "G93\n(after move 0)\nG1 X0.0010 F60000\nG1 X0.0010 F60000\nG1 X0.0030 F60000\n");
     }
 
     #[test]
