@@ -228,6 +228,104 @@ fn dense_raster_is_blended_within_tolerance_and_runs_at_speed() {
     assert!(t.move_end_sample.windows(2).all(|w| w[0] <= w[1]));
 }
 
+/// A polyline of `n` chords along each curve of a section, for distances to its path.
+fn trace(moves: &[Move], n: usize) -> Vec<Vec3> {
+    let mut pts = Vec::new();
+    for m in moves {
+        let (a, b) = m.curve.domain();
+        for i in 0..=n {
+            pts.push(m.curve.point(a + (b - a) * i as f64 / n as f64));
+        }
+    }
+    pts
+}
+
+fn xy_arc(center: [f64; 2], r: f64, theta0: f64, sweep: f64) -> Curve {
+    let at = |th: f64| Vec3::new(center[0] + r * th.cos(), center[1] + r * th.sin(), 0.0);
+    Curve::Arc(Arc {
+        plane: Plane::XY,
+        center,
+        r0: r,
+        r1: r,
+        theta0,
+        sweep,
+        start: at(theta0),
+        end: at(theta0 + sweep),
+    })
+}
+
+#[test]
+fn corners_with_arcs_and_splines_are_blended_within_tolerance() {
+    use gcode_reshape::geometry::Nurbs;
+    let f = Feed::Rate { mm_s: 100.0 };
+    let line = |p0: [f64; 3], p1: [f64; 3]| Curve::Line(Line { p0: Vec3::from(p0), p1: Vec3::from(p1) });
+    // A line into an arc at 90 degrees, the arc into a line, two arcs meeting at a kink, and a
+    // spline between lines, none of them tangent.
+    let pi = std::f64::consts::PI;
+    // From (15, 0) turning to -y, then from (20, -5) turning to +y.
+    let arc1 = xy_arc([20.0, 0.0], 5.0, pi, 0.5 * pi);
+    let arc2 = xy_arc([25.0, -5.0], 5.0, pi, -1.0);
+    let (arc1_end, arc2_end) = (arc1.end_point(), arc2.end_point());
+    // Each join turns by 90 degrees: the line leaves arc2 square to its end tangent, the
+    // spline leaves the line square to it, and the last line leaves the spline square.
+    let t_arc2 = Vec3::new((pi - 1.0).sin(), -(pi - 1.0).cos(), 0.0);
+    let square = |t: Vec3| Vec3::new(t.y, -t.x, 0.0);
+    let spline_start = arc2_end + square(t_arc2) * 3.0;
+    let p1 = spline_start - t_arc2 * 3.0;
+    let spline = Curve::Nurbs(Nurbs {
+        degree: 3,
+        knots: vec![0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+        points: vec![spline_start, p1, p1 + Vec3::new(-2.0, 3.0, 0.0), p1 + Vec3::new(-4.0, 1.0, 0.0)],
+        weights: vec![1.0, 1.5, 1.0, 1.0],
+    });
+    let spline_end = spline.end_point();
+    let last = spline_end + square(Vec3::new(-2.0, -2.0, 0.0).normalize()) * 4.0;
+    let moves = vec![
+        mv(line([0.0, 0.0, 0.0], [15.0, 0.0, 0.0]), f),
+        mv(arc1, f),
+        mv(arc2, f),
+        mv(Curve::Line(Line { p0: arc2_end, p1: spline_start }), f),
+        mv(spline, f),
+        mv(Curve::Line(Line { p0: spline_end, p1: last }), f),
+    ];
+    let path = trace(&moves, 20_000);
+    let corners: Vec<Vec3> = moves[..moves.len() - 1].iter().map(|m| m.curve.end_point()).collect();
+    // The arc1 -> arc2 join (at arc1's end) is a kink of 90 degrees, as are the others.
+    assert_eq!(corners[1], arc1_end);
+    let plan = |tol: f64| {
+        let l = paper_limits(tol);
+        let t = plan_section(&section(moves.clone()), &l).unwrap();
+        assert_limits(&t, &l, 100.0);
+        assert_rest_to_rest(&t, Vec3::zeros(), last);
+        t
+    };
+    let stop = plan(0.0);
+    let tol = 0.05;
+    let t = plan(tol);
+    for p in &t.points {
+        let d = distance_to_polyline(v(p), &path);
+        assert!(d <= tol + 1e-6, "a sample {d} mm off the path");
+    }
+    let slowest_near = |t: &Trajectory, c: &Vec3| {
+        t.points
+            .windows(2)
+            .filter(|w| (v(&w[0]) - c).norm() < 0.5)
+            .map(|w| (v(&w[1]) - v(&w[0])).norm() / t.period_s)
+            .fold(f64::INFINITY, f64::min)
+    };
+    for c in &corners {
+        // A 90 degree turn cut by 0.05 mm has a radius near 0.25 mm: some 25 mm/s at
+        // 3000 mm/s^2. An exact stop has a sample within a period's stroke of rest.
+        let (passed, stopped) = (slowest_near(&t, c), slowest_near(&stop, c));
+        assert!(passed > 15.0, "the corner at {c:?} is passed at {passed} mm/s");
+        assert!(stopped < 3.0, "the corner at {c:?} is not an exact stop without tolerance: {stopped} mm/s");
+        let cut = t.points.iter().map(|p| (v(p) - c).norm()).fold(f64::INFINITY, f64::min);
+        assert!(cut <= tol + 0.02, "the path passes {cut} mm from the corner at {c:?}");
+    }
+    let (t_stop, t_blend) = (stop.points.len() as f64 * 1e-3, t.points.len() as f64 * 1e-3);
+    assert!(t_blend < t_stop - 0.02, "blended {t_blend} s against {t_stop} s with stops");
+}
+
 #[test]
 fn inverse_time_blocks_keep_their_durations() {
     let l = paper_limits(0.0);
@@ -305,6 +403,7 @@ mod properties {
             dw in -3.0..3.0f64,
             plane in 0..3usize,
             feed in 5.0..200.0f64,
+            blend in proptest::bool::ANY,
         ) {
             let plane = [Plane::XY, Plane::ZX, Plane::YZ][plane];
             let (iu, iv, iw) = plane.axes();
@@ -317,10 +416,16 @@ mod properties {
             let arc = Curve::Arc(Arc { plane, center: [0.0, 0.0], r0: r, r1: r, theta0: 0.0, sweep, start, end });
             let lead = Curve::Line(Line { p0: start + Vec3::new(1.0, 2.0, 0.5), p1: start });
             let s = section(vec![mv(lead, Feed::Rate { mm_s: feed }), mv(arc.clone(), Feed::Rate { mm_s: feed })]);
-            let l = paper_limits(0.0);
+            let l = paper_limits(if blend { 0.02 } else { 0.0 });
             let t = plan_section(&s, &l).unwrap();
             assert_limits(&t, &l, feed);
             prop_assert_eq!(v(t.points.last().unwrap()), end);
+            // Blended or not, every sample stays on the path or within the tolerance of it.
+            // (Chords of 1/2000 of the sweep are within 5e-5 mm of the arc.)
+            let path = trace(&s.moves, 2000);
+            for p in t.points.iter().step_by(5) {
+                prop_assert!(distance_to_polyline(v(p), &path) <= l.corner_tolerance_mm + 1e-4);
+            }
         }
     }
 }

@@ -25,6 +25,45 @@ impl Blend {
         }
     }
 
+    /// The quintic that leaves `p0` with unit tangent `t0` and curvature vector `k0` (d2x/ds2)
+    /// and arrives at `p1` with `t1` and `k1`: position, tangent and curvature continuous at
+    /// both ends (the blend of a corner between curves). `scale` is the length of its
+    /// parameter derivative at the ends; the line-line blend is this one with zero curvature
+    /// and a scale of twice the distance of its ends from the corner.
+    pub fn hermite(p0: Vec3, t0: Vec3, k0: Vec3, p1: Vec3, t1: Vec3, k1: Vec3, scale: f64) -> Blend {
+        let (v0, v1) = (t0 * scale, t1 * scale);
+        let (a0, a1) = (k0 * (scale * scale), k1 * (scale * scale));
+        Blend { b: [p0, p0 + v0 / 5.0, p0 + v0 * 0.4 + a0 / 20.0, p1 - v1 * 0.4 + a1 / 20.0, p1 - v1 / 5.0, p1] }
+    }
+
+    /// The distance from `c` to the nearest point of the blend (its cut of a corner at `c`),
+    /// and the smallest speed |dB/du| along it relative to `scale` (near zero: a cusp).
+    pub fn nearest_and_min_speed(&self, c: Vec3, scale: f64) -> (f64, f64) {
+        const N: usize = 128;
+        let (mut best, mut at, mut speed) = (f64::INFINITY, 0.0, f64::INFINITY);
+        for i in 0..=N {
+            let u = i as f64 / N as f64;
+            let d = self.derivs(u);
+            speed = speed.min(d.d1.norm() / scale);
+            let r = (d.p - c).norm();
+            if r < best {
+                (best, at) = (r, u);
+            }
+        }
+        // Golden-section search on the bracket around the best sample.
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut a, mut b) = ((at - 1.0 / N as f64).max(0.0), (at + 1.0 / N as f64).min(1.0));
+        for _ in 0..60 {
+            let (x1, x2) = (b - g * (b - a), a + g * (b - a));
+            if (self.point(x1) - c).norm() < (self.point(x2) - c).norm() {
+                b = x2;
+            } else {
+                a = x1;
+            }
+        }
+        (best.min((self.point(0.5 * (a + b)) - c).norm()), speed)
+    }
+
     /// The largest `h` whose blend stays within `tol` of the corner.
     pub fn a_for_tolerance(t1: Vec3, t2: Vec3, tol: f64) -> f64 {
         let gap = (t2 - t1).norm();
@@ -80,6 +119,34 @@ fn bernstein<const N: usize>(pts: &[Vec3; N], u: f64) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_line_blend_is_the_hermite_blend_without_curvature() {
+        let c = Vec3::new(1.0, 2.0, 0.0);
+        let (t1, t2) = (Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.6, 0.8, 0.0));
+        let bl = Blend::new(c, t1, t2, 0.1);
+        let z = Vec3::zeros();
+        let he = Blend::hermite(bl.b[0], t1, z, bl.b[5], t2, z, 1.0);
+        for (p, q) in bl.b.iter().zip(&he.b) {
+            assert!((p - q).norm() < 1e-15, "{p:?} {q:?}");
+        }
+        let (cut, speed) = bl.nearest_and_min_speed(c, 1.0);
+        assert!((cut - bl.deviation()).abs() < 1e-12 && speed > 0.5);
+    }
+
+    #[test]
+    fn the_hermite_blend_matches_curvature_at_both_ends() {
+        let (p0, t0, k0) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.5, 0.0));
+        let (p1, t1, k1) = (Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(-2.0, 0.0, 0.0));
+        let bl = Blend::hermite(p0, t0, k0, p1, t1, k1, 1.3);
+        for (u, p, t, k) in [(0.0, p0, t0, k0), (1.0, p1, t1, k1)] {
+            let d = bl.derivs(u);
+            let (tan, curv) = d.arc_length_derivs();
+            assert!((d.p - p).norm() < 1e-15);
+            assert!((tan - t).norm() < 1e-14, "{tan:?}");
+            assert!((curv - k).norm() < 1e-12, "{curv:?} vs {k:?}");
+        }
+    }
 
     #[test]
     fn stays_within_tolerance_and_joins_smoothly() {

@@ -32,6 +32,8 @@ const NODES_PER_PERIOD: f64 = 2.0;
 
 pub enum Piece<'a> {
     Curve(&'a Curve),
+    /// A programmed curve cut short by the blends of its corners: its parameters [u0, u1].
+    Sub(&'a Curve, f64, f64),
     Line(Line),
     Blend(Blend),
 }
@@ -40,19 +42,20 @@ impl Piece<'_> {
     pub fn domain(&self) -> (f64, f64) {
         match self {
             Piece::Curve(c) => c.domain(),
+            Piece::Sub(_, u0, u1) => (*u0, *u1),
             _ => (0.0, 1.0),
         }
     }
     pub fn point(&self, u: f64) -> Vec3 {
         match self {
-            Piece::Curve(c) => c.point(u),
+            Piece::Curve(c) | Piece::Sub(c, ..) => c.point(u),
             Piece::Line(l) => l.point(u),
             Piece::Blend(b) => b.point(u),
         }
     }
     fn derivs(&self, u: f64) -> Derivs {
         match self {
-            Piece::Curve(c) => c.derivs(u),
+            Piece::Curve(c) | Piece::Sub(c, ..) => c.derivs(u),
             Piece::Line(l) => l.derivs(u),
             Piece::Blend(b) => b.derivs(u),
         }
@@ -95,6 +98,20 @@ enum Join {
     Cap(f64),
     /// Blend between two lines with parameter `a` (see `Blend::new`).
     Blend(f64),
+    /// Blend of a corner with an arc or a spline on either side.
+    Curved(Box<Curved>),
+}
+
+/// The blend of a corner between curves, and where it leaves and joins them.
+struct Curved {
+    blend: Blend,
+    /// The parameter of the incoming curve where the blend leaves it, and of the outgoing
+    /// curve where the blend joins it.
+    u_prev: f64,
+    u_next: f64,
+    /// The arc lengths cut off the incoming curve's end and the outgoing curve's start, mm.
+    d_prev: f64,
+    d_next: f64,
 }
 
 fn feed_mm_s(m: &Move, limits: &Limits) -> f64 {
@@ -139,6 +156,12 @@ fn classify(prev: &Move, next: &Move, limits: &Limits) -> Join {
             .min(l2.length() / reach);
         return Join::Blend(h);
     }
+    if limits.corner_tolerance_mm > 0.0
+        && angle < MAX_BLEND_RAD
+        && let Some(c) = curved_blend(&prev.curve, &next.curve, t1, t2, limits.corner_tolerance_mm)
+    {
+        return Join::Curved(Box::new(c));
+    }
     if angle > NEAR_TANGENT_RAD {
         return Join::Cap(0.0);
     }
@@ -153,6 +176,88 @@ fn classify(prev: &Move, next: &Move, limits: &Limits) -> Join {
     Join::Cap(cap * cap)
 }
 
+/// The parameter of `c` at arc length `d` from its start (`from_end`: from its end), for `d`
+/// within the curve's length: Newton's method on the length, kept inside a bisection bracket.
+fn param_at_distance(c: &Curve, d: f64, from_end: bool) -> f64 {
+    let (a, b) = c.domain();
+    let tol = 1e-12 * (1.0 + d);
+    let (mut lo, mut hi) = (a, b);
+    let mut u =
+        if from_end { b - (b - a) * d / c.length().max(1e-300) } else { a + (b - a) * d / c.length().max(1e-300) };
+    for _ in 0..60 {
+        u = u.clamp(lo, hi);
+        let len = if from_end { c.length_between(u, b, 1e-3 * tol) } else { c.length_between(a, u, 1e-3 * tol) };
+        let err = len - d;
+        if err.abs() <= tol {
+            break;
+        }
+        // The length grows with u from the start, shrinks with u from the end.
+        if (err > 0.0) != from_end {
+            hi = u;
+        } else {
+            lo = u;
+        }
+        let speed = c.derivs(u).d1.norm();
+        let step = if from_end { err / speed } else { -err / speed };
+        let next = u + step;
+        u = if speed > 0.0 && next > lo && next < hi { next } else { 0.5 * (lo + hi) };
+    }
+    u
+}
+
+/// The blend of the corner where `prev` ends and `next` starts (unit tangents `t1`, `t2`
+/// there), when either is not a line: both curves are cut back by a length chosen as for two
+/// lines (then shortened while the blend cuts the corner by more than `tol` or is not regular)
+/// and joined by the quintic with their positions, tangents and curvatures at the cuts.
+fn curved_blend(prev: &Curve, next: &Curve, t1: Vec3, t2: Vec3, tol: f64) -> Option<Curved> {
+    let corner = prev.end_point();
+    let (l1, l2) = (prev.length(), next.length());
+    let (_, b1) = prev.domain();
+    let (a2, _) = next.domain();
+    let k1 = prev.derivs(b1).arc_length_derivs().1.norm();
+    let k2 = next.derivs(a2).arc_length_derivs().1.norm();
+    let mut d = (blend::REACH * Blend::a_for_tolerance(t1, t2, tol)).min(0.5 * l1).min(0.5 * l2);
+    // Within a small turn of either curve: the blend replaces a nearly straight stretch.
+    let kappa = k1.max(k2);
+    if kappa > 0.0 {
+        d = d.min(0.25 / kappa);
+    }
+    let attempt = |d: f64| {
+        let u_prev = param_at_distance(prev, d, true);
+        let u_next = param_at_distance(next, d, false);
+        let (dp, dn) = (prev.derivs(u_prev), next.derivs(u_next));
+        let ((ta, ka), (tb, kb)) = (dp.arc_length_derivs(), dn.arc_length_derivs());
+        let scale = 2.0 * d;
+        let bl = Blend::hermite(dp.p, ta, ka, dn.p, tb, kb, scale);
+        let (cut, speed) = bl.nearest_and_min_speed(corner, scale);
+        (cut <= tol && speed > 0.2).then_some(Curved { blend: bl, u_prev, u_next, d_prev: d, d_next: d })
+    };
+    // The first length that works, shortening by 0.7; then the longest one found by
+    // bisection below the one that failed (a longer blend is a faster corner).
+    let mut failed = None;
+    for _ in 0..40 {
+        if d <= MIN_LENGTH_MM {
+            return None;
+        }
+        if let Some(mut best) = attempt(d) {
+            if let Some(mut hi) = failed {
+                let mut lo = d;
+                for _ in 0..8 {
+                    let mid = 0.5 * (lo + hi);
+                    match attempt(mid) {
+                        Some(c) => (best, lo) = (c, mid),
+                        None => hi = mid,
+                    }
+                }
+            }
+            return Some(best);
+        }
+        failed = Some(d);
+        d *= 0.7;
+    }
+    None
+}
+
 /// Builds the pieces and grid of a run of moves (all under `Feed::Rate` or all timed).
 pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
     let live: Vec<usize> = (0..moves.len()).filter(|&j| !moves[j].curve.is_point(MIN_LENGTH_MM)).collect();
@@ -161,7 +266,7 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
         .map(|w| {
             let j = classify(&moves[w[0]], &moves[w[1]], limits);
             match j {
-                Join::Blend(_) if !blend => Join::Cap(0.0),
+                Join::Blend(_) | Join::Curved(_) if !blend => Join::Cap(0.0),
                 Join::Cap(_) if !blend => Join::Tangent,
                 j => j,
             }
@@ -178,19 +283,27 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
     for (k, &j) in live.iter().enumerate() {
         let mv = &moves[j];
         let feed = feed_mm_s(mv, limits);
-        let a_before = if k > 0 { if let Join::Blend(a) = joins[k - 1] { a } else { 0.0 } } else { 0.0 };
-        let a_after = joins.get(k).map_or(0.0, |jn| if let Join::Blend(a) = jn { *a } else { 0.0 });
+        // What the corner blends cut off the move's start and end: (length, parameter).
+        let cut_before = if k > 0 { cut_of(&joins[k - 1], false) } else { None };
+        let cut_after = joins.get(k).and_then(|jn| cut_of(jn, true));
+        let (a, b) = mv.curve.domain();
         let piece = match &mv.curve {
-            Curve::Line(l) if a_before > 0.0 || a_after > 0.0 => {
+            Curve::Line(l) if cut_before.is_some() || cut_after.is_some() => {
                 let d = unit(l.p1 - l.p0);
-                let r = blend::REACH;
-                Piece::Line(Line { p0: l.p0 + d * (r * a_before), p1: l.p1 - d * (r * a_after) })
+                let (d0, d1) = (cut_before.map_or(0.0, |c| c.0), cut_after.map_or(0.0, |c| c.0));
+                Piece::Line(Line { p0: l.p0 + d * d0, p1: l.p1 - d * d1 })
+            }
+            c if cut_before.is_some() || cut_after.is_some() => {
+                Piece::Sub(c, cut_before.map_or(a, |c| c.1), cut_after.map_or(b, |c| c.1))
             }
             c => Piece::Curve(c),
         };
+        let blended = cut_before.is_some() || cut_after.is_some();
         let first = path.nodes.len();
         if !matches!(&piece, Piece::Line(l) if l.length() <= MIN_LENGTH_MM * 1e-3) {
-            s = add_piece(&mut path, piece, s, feed, limits, pending);
+            // A line that runs into a blend has room to move on a single grid step.
+            let steps = if blended { 1 } else { 2 };
+            s = add_piece(&mut path, piece, s, feed, limits, pending, steps);
             pending = f64::INFINITY;
         }
         if k == 0 && !path.nodes.is_empty() {
@@ -204,8 +317,15 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
                 let bl = Blend::new(l1.p1, unit(l1.p1 - l1.p0), unit(l2.p1 - l2.p0), *a);
                 let f = feed.min(feed_mm_s(next, limits));
                 let s0 = s;
-                s = add_piece(&mut path, Piece::Blend(bl), s, f, limits, f64::INFINITY);
+                s = add_piece(&mut path, Piece::Blend(bl), s, f, limits, f64::INFINITY, 2);
                 // The blend is symmetric: its midpoint, nearest the corner, is halfway along.
+                path.move_end_s[j] = 0.5 * (s0 + s);
+            }
+            Some(Join::Curved(c)) => {
+                let f = feed.min(feed_mm_s(&moves[live[k + 1]], limits));
+                let s0 = s;
+                s = add_piece(&mut path, Piece::Blend(c.blend.clone()), s, f, limits, f64::INFINITY, 2);
+                // The blend's nearest approach to the corner, for the move's end.
                 path.move_end_s[j] = 0.5 * (s0 + s);
             }
             Some(Join::Cap(c)) => {
@@ -231,9 +351,29 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
     path
 }
 
+/// What a corner blend cuts off the move before it (`before_join`) or after it: the length,
+/// and the parameter where the move now ends or starts.
+fn cut_of(join: &Join, before_join: bool) -> Option<(f64, f64)> {
+    match join {
+        Join::Blend(a) => Some((blend::REACH * a, f64::NAN)),
+        Join::Curved(c) if before_join => Some((c.d_prev, c.u_prev)),
+        Join::Curved(c) => Some((c.d_next, c.u_next)),
+        _ => None,
+    }
+}
+
 /// Appends the grid of one piece starting at arc length `s0`, its first node capped at
-/// `first_cap`; returns its end's arc length.
-fn add_piece<'a>(path: &mut Path<'a>, piece: Piece<'a>, s0: f64, feed: f64, limits: &Limits, first_cap: f64) -> f64 {
+/// `first_cap`, with at least `min_steps` steps on a line (two, so that a line between two
+/// stops has a node between them that may move); returns its end's arc length.
+fn add_piece<'a>(
+    path: &mut Path<'a>,
+    piece: Piece<'a>,
+    s0: f64,
+    feed: f64,
+    limits: &Limits,
+    first_cap: f64,
+    min_steps: usize,
+) -> f64 {
     let index = path.pieces.len() as u32;
     let first = path.nodes.len();
     let (a, b) = piece.domain();
@@ -241,7 +381,7 @@ fn add_piece<'a>(path: &mut Path<'a>, piece: Piece<'a>, s0: f64, feed: f64, limi
     let end_s = if piece.is_line() {
         let d = piece.derivs(a);
         let len = d.d1.norm();
-        let n = ((len / h_max).ceil() as usize).max(2);
+        let n = ((len / h_max).ceil() as usize).max(min_steps);
         // On a line every node has the same derivatives: only u and s differ.
         let template = make_node(&piece, index, a, s0, feed, limits, Some(&d));
         for i in 0..=n {

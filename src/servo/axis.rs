@@ -149,29 +149,29 @@ fn first_positive(c0: f64, c1: f64, c2: f64, tmax: f64) -> Option<f64> {
         return Some(0.0);
     }
     let dp = |t: f64| c1 + 2.0 * c2 * t;
-    let mut roots: Vec<f64> = Vec::with_capacity(2);
+    // At most two roots, kept in a fixed array: this runs every period an axis stands still.
+    let mut roots = [f64::NAN; 2];
     if c2 == 0.0 {
         if c1 != 0.0 {
-            roots.push(-c0 / c1);
+            roots[0] = -c0 / c1;
         }
     } else {
         let disc = c1 * c1 - 4.0 * c2 * c0;
         if disc >= 0.0 {
             // Numerically stable pair of roots.
             let q = -0.5 * (c1 + if c1 >= 0.0 { disc.sqrt() } else { -disc.sqrt() });
-            if q != 0.0 {
-                roots.push(q / c2);
-                roots.push(c0 / q);
-            } else {
-                roots.push(0.0);
-            }
+            roots = if q != 0.0 { [q / c2, c0 / q] } else { [0.0, f64::NAN] };
         }
     }
-    roots.retain(|r| r.is_finite() && *r >= 0.0 && *r <= tmax);
-    roots.sort_by(f64::total_cmp);
+    if roots[1] < roots[0] {
+        roots.swap(0, 1);
+    }
     // An exit is a root where p rises through zero. A double root (dp = 0) is an exit only
     // when p opens upward, which with p(0) <= 0 means the root is at 0.
-    roots.into_iter().find(|&r| dp(r) > 0.0 || (dp(r) == 0.0 && c2 > 0.0))
+    roots
+        .into_iter()
+        .filter(|r| r.is_finite() && *r >= 0.0 && *r <= tmax)
+        .find(|&r| dp(r) > 0.0 || (dp(r) == 0.0 && c2 > 0.0))
 }
 
 /// Advances one interpolation period: the command goes linearly from `cmd0` to `cmd1` over

@@ -7,6 +7,7 @@ pub mod lexer;
 
 use crate::diag::{Diagnostic, Span};
 use codes::Support;
+use rayon::prelude::*;
 
 /// A parsed program: the blocks up to the program end, in source order.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -79,88 +80,185 @@ pub struct Comment {
     pub span: Span,
 }
 
+/// Texts from this size are parsed in parallel, in pieces of about `PIECE_BYTES`.
+const PARALLEL_FROM_BYTES: usize = 1 << 20;
+const PIECE_BYTES: usize = 1 << 18;
+
 /// Parses a whole program. Never panics; see the module doc.
+///
+/// A large text is cut at line ends into pieces parsed in parallel, each as if a block with
+/// words came before it (the only state a line's parse depends on, besides its line number,
+/// which is added afterwards). When the first piece has no such block the text is parsed
+/// again in one go, so the result is always the one-pass parse.
 pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
-    let mut program = Program::default();
-    let mut diags = Vec::new();
-    let mut words = Vec::with_capacity(16);
-    let mut comments = Vec::with_capacity(4);
-    let mut pos = 0;
-    let mut line_no = 0u32;
-    let mut opened_percent = false;
-    let mut seen_words = false;
-    let mut control_warned = false;
-    let mut last_line = Span::default();
-    let bytes = src.as_bytes();
-    while pos < src.len() {
-        let nl = bytes[pos..].iter().position(|&b| b == b'\n').map_or(src.len(), |k| pos + k);
-        let next = (nl + 1).min(src.len());
-        let end = if nl > pos && bytes[nl - 1] == b'\r' { nl - 1 } else { nl };
-        line_no = line_no.saturating_add(1);
-        let text = &src[pos..end];
-        let span = Span::new(pos, end);
-        if !text.trim().is_empty() {
-            last_line = span;
+    if src.len() < PARALLEL_FROM_BYTES {
+        return finish(src, vec![Piece::parse(src, 0, src.len(), false)]);
+    }
+    let mut cuts = vec![0];
+    while let Some(&last) = cuts.last() {
+        let target = last + PIECE_BYTES;
+        if target >= src.len() {
+            break;
         }
-        let info = match lexer::line(text, pos, &mut words, &mut comments) {
-            Ok(info) => info,
-            Err(e) => {
-                let start = (pos + text.len().saturating_sub(e.at.len())).min(end);
-                let mut stop = (start + e.len).min(end).max(start);
-                while !src.is_char_boundary(stop) {
-                    stop += 1;
+        match src.as_bytes()[target..].iter().position(|&b| b == b'\n') {
+            Some(k) if target + k + 1 < src.len() => cuts.push(target + k + 1),
+            _ => break,
+        }
+    }
+    cuts.push(src.len());
+    let pieces: Vec<Piece> =
+        cuts.par_windows(2).enumerate().map(|(i, w)| Piece::parse(src, w[0], w[1], i > 0)).collect();
+    if !pieces[0].seen_words && pieces[0].end.is_none() {
+        return finish(src, vec![Piece::parse(src, 0, src.len(), false)]);
+    }
+    finish(src, pieces)
+}
+
+/// The parse of a run of whole lines.
+struct Piece {
+    blocks: Vec<Block>,
+    diags: Vec<Diagnostic>,
+    /// Index in `diags` of the control-character warning (only the file's first is kept).
+    control: Option<usize>,
+    lines: u32,
+    seen_words: bool,
+    last_line: Span,
+    /// The program end, with `block` an index into this piece's blocks.
+    end: Option<ProgramEnd>,
+    /// Where reading stopped.
+    pos: usize,
+}
+
+impl Piece {
+    /// Parses the lines of `src[start..stop]` (`stop` at a line start or the end of the text),
+    /// as if a block with words came before `start` when `after_words`.
+    fn parse(src: &str, start: usize, stop: usize, after_words: bool) -> Piece {
+        let mut piece = Piece {
+            blocks: Vec::with_capacity((stop - start) / 24),
+            diags: Vec::new(),
+            control: None,
+            lines: 0,
+            seen_words: false,
+            last_line: Span::default(),
+            end: None,
+            pos: start,
+        };
+        let mut words = Vec::with_capacity(16);
+        let mut comments = Vec::with_capacity(4);
+        let mut opened_percent = false;
+        let bytes = src.as_bytes();
+        let mut pos = start;
+        while pos < stop {
+            let nl = bytes[pos..stop].iter().position(|&b| b == b'\n').map_or(stop, |k| pos + k);
+            let next = (nl + 1).min(stop);
+            let end = if nl > pos && bytes[nl - 1] == b'\r' { nl - 1 } else { nl };
+            piece.lines = piece.lines.saturating_add(1);
+            let text = &src[pos..end];
+            let span = Span::new(pos, end);
+            if !text.trim().is_empty() {
+                piece.last_line = span;
+            }
+            let seen_words = after_words || piece.seen_words;
+            let info = match lexer::line(text, pos, &mut words, &mut comments) {
+                Ok(info) => info,
+                Err(e) => {
+                    let start = (pos + text.len().saturating_sub(e.at.len())).min(end);
+                    let mut stop = (start + e.len).min(end).max(start);
+                    while !src.is_char_boundary(stop) {
+                        stop += 1;
+                    }
+                    let d = Diagnostic::error(Span::new(start, stop), e.message);
+                    let d = match e.hint {
+                        Some(h) => d.with_hint(h),
+                        None => d,
+                    };
+                    // A word before the lexical error may name an unsupported feature first.
+                    piece.diags.push(match check_block(src, &words, seen_words) {
+                        Err(earlier) if earlier.span.start < start => earlier,
+                        _ => d,
+                    });
+                    pos = next;
+                    continue;
                 }
-                let d = Diagnostic::error(Span::new(start, stop), e.message);
-                let d = match e.hint {
-                    Some(h) => d.with_hint(h),
-                    None => d,
-                };
-                // A word before the lexical error may name an unsupported feature first.
-                diags.push(match check_block(src, &words, seen_words) {
-                    Err(earlier) if earlier.span.start < start => earlier,
-                    _ => d,
-                });
+            };
+            if let Some(k) = info.control_char
+                && piece.control.is_none()
+            {
+                let c = text[k..].chars().next().unwrap_or(' ');
+                piece.control = Some(piece.diags.len());
+                piece.diags.push(Diagnostic::warning(
+                    Span::new(pos + k, pos + k + c.len_utf8()),
+                    format!("control character U+{:04X} ignored", c as u32),
+                ));
+            }
+            if let Err(d) = check_block(src, &words, seen_words) {
+                piece.diags.push(d);
                 pos = next;
                 continue;
             }
-        };
-        if let Some(k) = info.control_char
-            && !control_warned
-        {
-            control_warned = true;
-            let c = text[k..].chars().next().unwrap_or(' ');
-            diags.push(Diagnostic::warning(
-                Span::new(pos + k, pos + k + c.len_utf8()),
-                format!("control character U+{:04X} ignored", c as u32),
-            ));
-        }
-        if let Err(d) = check_block(src, &words, seen_words) {
-            diags.push(d);
+            let ends = words.iter().any(|w| w.letter == b'M' && matches!(w.code(), Some(20) | Some(300)));
+            piece.seen_words |= !words.is_empty();
+            let percent = info.percent;
+            piece.blocks.push(Block {
+                span,
+                line: piece.lines,
+                deleted: info.deleted,
+                number: info.number,
+                words: words.clone(),
+                comments: comments.clone(),
+                percent,
+            });
             pos = next;
-            continue;
-        }
-        let ends = words.iter().any(|w| w.letter == b'M' && matches!(w.code(), Some(20) | Some(300)));
-        seen_words |= !words.is_empty();
-        let percent = info.percent;
-        program.blocks.push(Block {
-            span,
-            line: line_no,
-            deleted: info.deleted,
-            number: info.number,
-            words: words.clone(),
-            comments: comments.clone(),
-            percent,
-        });
-        pos = next;
-        if percent {
-            if !opened_percent && program.blocks.iter().all(|b| b.percent || b.words.is_empty()) {
-                opened_percent = true;
-            } else {
-                program.end = Some(ProgramEnd::Percent { span });
+            if percent {
+                // Only a `%` before any block with words opens the program.
+                if !opened_percent && !after_words && piece.blocks.iter().all(|b| b.percent || b.words.is_empty()) {
+                    opened_percent = true;
+                } else {
+                    piece.end = Some(ProgramEnd::Percent { span });
+                    break;
+                }
+            } else if ends {
+                piece.end = Some(ProgramEnd::M2M30 { block: piece.blocks.len() - 1 });
                 break;
             }
-        } else if ends {
-            program.end = Some(ProgramEnd::M2M30 { block: program.blocks.len() - 1 });
+        }
+        piece.pos = pos;
+        piece
+    }
+}
+
+/// Joins the pieces of a parse, in order, up to the first program end.
+fn finish(src: &str, pieces: Vec<Piece>) -> (Program, Vec<Diagnostic>) {
+    let mut program =
+        Program { blocks: Vec::with_capacity(pieces.iter().map(|p| p.blocks.len()).sum()), ..Program::default() };
+    let mut diags = Vec::new();
+    let (mut lines, mut control_warned, mut pos) = (0u32, false, 0);
+    let mut last_line = Span::default();
+    for mut piece in pieces {
+        let first = program.blocks.len();
+        for b in &mut piece.blocks {
+            b.line = b.line.saturating_add(lines);
+        }
+        program.blocks.append(&mut piece.blocks);
+        for (i, d) in piece.diags.into_iter().enumerate() {
+            if piece.control == Some(i) {
+                if control_warned {
+                    continue;
+                }
+                control_warned = true;
+            }
+            diags.push(d);
+        }
+        lines = lines.saturating_add(piece.lines);
+        if piece.last_line != Span::default() {
+            last_line = piece.last_line;
+        }
+        pos = piece.pos;
+        if let Some(end) = piece.end {
+            program.end = Some(match end {
+                ProgramEnd::M2M30 { block } => ProgramEnd::M2M30 { block: first + block },
+                e => e,
+            });
             break;
         }
     }
@@ -316,6 +414,64 @@ mod tests {
         let (_, d) = parse("G0 X1\n");
         assert_eq!(d.len(), 1);
         assert!(!d[0].is_error());
+    }
+
+    /// The one-pass parse, for comparison with the parallel one.
+    fn serial(src: &str) -> (Program, Vec<Diagnostic>) {
+        finish(src, vec![Piece::parse(src, 0, src.len(), false)])
+    }
+
+    /// A text over the parallel threshold: `head`, then many lines of words, errors and
+    /// control characters, then `end`.
+    fn big(head: &str, end: &str) -> String {
+        let mut s = String::from(head);
+        let mut k = 0;
+        while s.len() < 3 * PARALLEL_FROM_BYTES {
+            k += 1;
+            s.push_str(&format!("N{k} G1 X{}.5 Y-{} (step)\r\n", k % 97, k % 13));
+            match k % 5000 {
+                17 => s.push_str("G1 X1 X2\n"),
+                18 => s.push_str("G1 X\u{7}3\n"),
+                19 => s.push_str("O100 sub\n"),
+                20 => s.push_str("%\n"),
+                21 => s.push_str("(unclosed\n"),
+                _ => {}
+            }
+            if k % 1000 == 0 {
+                s.push_str("\n   \n; a comment line\n");
+            }
+        }
+        s.push_str(end);
+        s
+    }
+
+    #[test]
+    fn parallel_parse_is_the_one_pass_parse() {
+        for (head, end) in
+            [("%\nO1000\nG21 G90\n", "M30\n%\nafter the end\n"), ("G21\n", ""), ("", "G1 X1 (no end, no newline)")]
+        {
+            let src = big(head, end);
+            let (p, d) = parse(&src);
+            let (q, e) = serial(&src);
+            assert_eq!(p.blocks.len(), q.blocks.len());
+            assert!(p == q, "the programs differ");
+            assert_eq!(d, e);
+        }
+        // The program ends in an early piece: the rest is the tail, read by neither.
+        let mut src = String::from("G21\n");
+        src.push_str(&"G1 X1 Y2\n".repeat(PIECE_BYTES / 9 + 1000));
+        src.push_str("M30\n");
+        src.push_str(&"G1 X1 X1\n".repeat(PARALLEL_FROM_BYTES / 9));
+        let (p, d) = parse(&src);
+        assert_eq!((p.clone(), d.clone()), serial(&src));
+        assert!(matches!(p.end, Some(ProgramEnd::M2M30 { .. })) && !has(&d));
+        // A first piece of comments only: the `%` and O-word rules need the one-pass parse.
+        let mut src = "(header)\n".repeat(PIECE_BYTES / 9 + 1000);
+        src.push_str("%\nO1000\n");
+        src.push_str(&"G1 X1 Y2\n".repeat(PARALLEL_FROM_BYTES / 9));
+        let (p, d) = parse(&src);
+        assert_eq!((p.clone(), d.clone()), serial(&src));
+        assert!(p.end.is_none() && !has(&d));
     }
 
     fn has(d: &[Diagnostic]) -> bool {
