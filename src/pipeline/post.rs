@@ -136,7 +136,7 @@ pub fn post_with(
     let mut kept = Vec::new();
     // After a planning error the remaining sections are only planned, for their diagnostics.
     let mut failed = false;
-    let mut safety = super::safety::SafetyState::new(!options.no_reshape && !options.friction_none);
+    let mut safety = super::safety::SafetyState::job(!options.no_reshape, !options.friction_none);
     let mut estimates = estimates.into_iter();
     let sections: Vec<&Section> = sections_of(&toolpath).collect();
     let plan_at = |i: usize| sections.get(i).map(|s| plan::plan_section(s, &limits));

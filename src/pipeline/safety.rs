@@ -3,7 +3,7 @@
 //! own velocity and acceleration limits (warnings). Pure functions, called per section.
 
 use crate::diag::{Diagnostic, Span};
-use crate::interp::Section;
+use crate::interp::{Feed, Section};
 use crate::machine::Profile;
 use crate::plan::Trajectory;
 use crate::{AXES, AXIS_NAMES};
@@ -20,20 +20,33 @@ pub struct SafetyState {
     /// The command is reshaped with the trained friction (not `--no-reshape`, not
     /// `--friction none`): only then do the trained speeds matter.
     uses_friction: bool,
+    /// The command is reshaped (not `--no-reshape`): it differs from the trajectory and is
+    /// checked on its own.
+    reshaped: bool,
     range_warned: [bool; AXES],
     velocity_warned: [bool; AXES],
     acceleration_warned: [bool; AXES],
+    /// Inverse-time (G93) blocks beyond an axis's velocity or acceleration limit.
+    timed_warned: [bool; AXES],
 }
 
 impl SafetyState {
     /// The state of a job whose command is (`uses_friction`) or is not reshaped with the
     /// profile's trained friction.
     pub fn new(uses_friction: bool) -> Self {
+        SafetyState::job(true, uses_friction)
+    }
+
+    /// The state of a job whose command is `reshaped` or is the trajectory itself
+    /// (`--no-reshape`), with or without the trained friction.
+    pub fn job(reshaped: bool, uses_friction: bool) -> Self {
         SafetyState {
-            uses_friction,
+            uses_friction: uses_friction && reshaped,
+            reshaped,
             range_warned: [false; AXES],
             velocity_warned: [false; AXES],
             acceleration_warned: [false; AXES],
+            timed_warned: [false; AXES],
         }
     }
 }
@@ -61,6 +74,7 @@ pub fn check_section(
     let block = |k: usize| block_of(section, trajectory, k);
     let dt = trajectory.period_s;
     let moved = trajectory.moved_axes();
+    let timed = section.moves.iter().any(|m| matches!(m.feed, Feed::InverseTime { .. }));
     for (a, ax) in profile.axes.iter().enumerate() {
         let Some(ax) = ax else { continue };
         let name = AXIS_NAMES[a];
@@ -98,17 +112,37 @@ pub fn check_section(
                 );
             }
         }
+        // The planner keeps every limit; inverse-time blocks keep their programmed durations
+        // instead, whatever they ask of the axes.
+        if timed && !seen.timed_warned[a] {
+            let xd = trajectory.axis(a);
+            if let Some((k, what, peak, limit, unit)) = beyond_limits(&xd, dt, ax.vel_max_mm_s, ax.acc_max_mm_s2) {
+                seen.timed_warned[a] = true;
+                diags.push(
+                    Diagnostic::warning(
+                        block(k),
+                        format!(
+                            "the inverse-time (G93) blocks ask axis {name} for {what} {peak:.1} {unit}, above its \
+                             {limit:.1} {unit}: timed blocks keep their programmed durations, the planner does not \
+                             slow them"
+                        ),
+                    )
+                    .with_hint("give those blocks longer durations (a smaller F under G93), or program them under G94"),
+                );
+            }
+        }
+        if !seen.reshaped {
+            continue;
+        }
         if !seen.velocity_warned[a]
-            && let Some((k, peak)) = peak_of(|k| (x[k + 1] - x[k]) / dt, x.len().saturating_sub(1))
+            && let Some((k, peak)) = velocity_peak(&x, dt)
             && peak.abs() > ax.vel_max_mm_s * (1.0 + LIMIT_MARGIN)
         {
             seen.velocity_warned[a] = true;
             diags.push(clip_warning(block(k + 1), name, "velocity", peak.abs(), ax.vel_max_mm_s, "mm/s"));
         }
-        // At rest before and after the section: the step into its first block counts.
-        let rest = |k: usize| x[k.saturating_sub(1).min(x.len() - 1)];
         if !seen.acceleration_warned[a]
-            && let Some((k, peak)) = peak_of(|k| (rest(k + 2) - 2.0 * rest(k + 1) + rest(k)) / (dt * dt), x.len())
+            && let Some((k, peak)) = acceleration_peak(&x, dt)
             && peak.abs() > ax.acc_max_mm_s2 * (1.0 + LIMIT_MARGIN)
         {
             seen.acceleration_warned[a] = true;
@@ -116,6 +150,35 @@ pub fn check_section(
         }
     }
     diags
+}
+
+/// The largest first difference of `x` over `dt` (the velocity of period k, ending at sample
+/// k + 1) and its k.
+fn velocity_peak(x: &[f64], dt: f64) -> Option<(usize, f64)> {
+    peak_of(|k| (x[k + 1] - x[k]) / dt, x.len().saturating_sub(1))
+}
+
+/// The largest second difference of `x` over `dt^2`, at rest before and after `x` (the step
+/// into its first period counts), and its sample.
+fn acceleration_peak(x: &[f64], dt: f64) -> Option<(usize, f64)> {
+    let rest = |k: usize| x[k.saturating_sub(1).min(x.len() - 1)];
+    peak_of(|k| (rest(k + 2) - 2.0 * rest(k + 1) + rest(k)) / (dt * dt), x.len())
+}
+
+/// The first of the velocity and acceleration limits that `x` exceeds: (sample, what, peak,
+/// limit, unit).
+fn beyond_limits(x: &[f64], dt: f64, vel: f64, acc: f64) -> Option<(usize, &'static str, f64, f64, &'static str)> {
+    if let Some((k, peak)) = velocity_peak(x, dt)
+        && peak.abs() > vel * (1.0 + LIMIT_MARGIN)
+    {
+        return Some((k + 1, "velocity", peak.abs(), vel, "mm/s"));
+    }
+    if let Some((k, peak)) = acceleration_peak(x, dt)
+        && peak.abs() > acc * (1.0 + LIMIT_MARGIN)
+    {
+        return Some((k, "acceleration", peak.abs(), acc, "mm/s^2"));
+    }
+    None
 }
 
 /// The span of the move that command sample `k` belongs to; samples past the trajectory (the
@@ -199,7 +262,7 @@ fn check_travel(
 mod tests {
     use super::*;
     use crate::geometry::{Curve, Line, Vec3};
-    use crate::interp::{Feed, Move, OutputMode};
+    use crate::interp::{Move, OutputMode};
     use crate::machine;
 
     const PROFILE: &str = include_str!("../../machines/paper-test1.toml");
@@ -338,6 +401,35 @@ mod tests {
             &mut SafetyState::default(),
             &["warning@0: the reshaped command of axis X peaks at acceleration 5616.8 mm/s^2"],
         );
+    }
+
+    #[test]
+    fn inverse_time_blocks_beyond_the_limits_warn_and_an_unshaped_command_is_not_called_reshaped() {
+        // 10 mm in 20 ms along a half cosine: 785 mm/s at its peak (782 over a period).
+        let (mut s, t) = section(&[0.0, 10.0, 10.5], 20);
+        let profile = machine::load(PROFILE).unwrap();
+        let run = |s: &Section, seen: &mut SafetyState| -> Vec<String> {
+            check_section(s, &t, &t.points, &profile, seen).iter().map(|d| d.message.clone()).collect()
+        };
+        // Planned (G94) blocks: the planner answers for the limits; the command is the plan.
+        assert_eq!(run(&s, &mut SafetyState::job(false, true)), Vec::<String>::new());
+        for m in &mut s.moves {
+            m.feed = Feed::InverseTime { duration_s: 0.02 };
+        }
+        let mut seen = SafetyState::job(false, true);
+        let got = run(&s, &mut seen);
+        assert_eq!(got.len(), 1, "{got:#?}");
+        assert!(
+            got[0]
+                .starts_with("the inverse-time (G93) blocks ask axis X for velocity 782.2 mm/s, above its 150.0 mm/s"),
+            "{}",
+            got[0]
+        );
+        assert!(run(&s, &mut seen).is_empty(), "once per axis per job");
+        // Reshaped, the command is checked too (here it is the plan itself, so it warns again).
+        let got = run(&s, &mut SafetyState::job(true, false));
+        assert_eq!(got.len(), 3, "{got:#?}");
+        assert!(got[1].starts_with("the reshaped command of axis X peaks at velocity 782.2"));
     }
 
     #[test]
