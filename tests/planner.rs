@@ -183,6 +183,43 @@ fn corners_stop_exactly_without_tolerance() {
     assert!((time - 3.0 * 2.0 * (10.0f64 / 3000.0).sqrt()).abs() < 0.01, "{time}");
 }
 
+#[test]
+fn near_tangent_joins_pass_at_speed_without_tolerance() {
+    // Kinks of 1 mrad (a CAM post's rounding of end points) between 5 mm lines, and a line
+    // into an arc 2 mrad off its tangent: no stop, and the path within 0.01 um.
+    let l = paper_limits(0.0);
+    let mut pts = vec![Vec3::zeros()];
+    for k in 1..=8 {
+        let th = 1e-3 * k as f64;
+        let last = pts[pts.len() - 1];
+        pts.push(last + Vec3::new(th.cos(), th.sin(), 0.0) * 5.0);
+    }
+    let t = plan_section(&polyline(&pts, 150.0), &l).unwrap();
+    assert_limits(&t, &l, 150.0);
+    let slowest = t.points[60..t.points.len() - 60]
+        .windows(2)
+        .map(|w| (v(&w[1]) - v(&w[0])).norm() / t.period_s)
+        .fold(f64::INFINITY, f64::min);
+    assert!(slowest > 149.0, "slowest {slowest} mm/s between the ends");
+    for p in &t.points {
+        assert!(distance_to_polyline(v(p), &pts) < 1e-5 + 1e-9);
+    }
+    let arc = xy_arc([10.0, 5.0], 5.0, -0.5 * std::f64::consts::PI + 2e-3, 2.0);
+    let p0 = arc.start_point() - Vec3::new(10.0, 0.0, 0.0);
+    let f = Feed::Rate { mm_s: 150.0 };
+    let moves = vec![mv(Curve::Line(Line { p0, p1: arc.start_point() }), f), mv(arc, f)];
+    let t = plan_section(&section(moves.clone()), &l).unwrap();
+    assert_limits(&t, &l, 150.0);
+    let join = t.move_end_sample[0];
+    let speed = (v(&t.points[join + 1]) - v(&t.points[join - 1])).norm() / (2.0 * t.period_s);
+    // The arc's own centripetal limit: sqrt(3000 * 5) = 122 mm/s.
+    assert!(speed > 100.0, "the join is passed at {speed} mm/s");
+    let path = trace(&moves, 20_000);
+    for p in &t.points {
+        assert!(distance_to_polyline(v(p), &path) < 1e-5 + 1e-6);
+    }
+}
+
 /// A CAM-like raster: 0.1 mm G1 steps over a wavy surface, with turns at the ends of rows.
 fn raster(rows: usize, row_mm: f64) -> Vec<Vec3> {
     let mut pts = Vec::new();

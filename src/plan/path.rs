@@ -13,9 +13,13 @@ use crate::interp::{Feed, Move};
 const MIN_LENGTH_MM: f64 = 1e-9;
 /// Joins whose tangents differ by less than this (rad) are tangent: they pass without stop.
 const TANGENT_RAD: f64 = 1e-7;
-/// Joins up to this angle (rad) without a blend pass at a speed whose velocity jump fits in
-/// one period; beyond it the machine stops exactly.
+/// Joins up to this angle (rad) are near-tangent: without a corner tolerance they are blended
+/// within `KINK_TOLERANCE_MM` (or, where no such blend fits, passed at a speed whose velocity
+/// jump fits in one period); beyond it the machine stops exactly.
 const NEAR_TANGENT_RAD: f64 = 0.01;
+/// The blend of a near-tangent join when the profile asks for exact stops, mm: 0.01 um, a
+/// tenth of the last digit written in mm with 4 decimals.
+const KINK_TOLERANCE_MM: f64 = 1e-5;
 /// Sharper turns than this (rad; reversals and near-reversals) stop exactly even when
 /// blending: a blend would double back on itself.
 const MAX_BLEND_RAD: f64 = 0.9 * std::f64::consts::PI;
@@ -145,20 +149,27 @@ fn classify(prev: &Move, next: &Move, limits: &Limits) -> Join {
     if angle <= TANGENT_RAD {
         return Join::Tangent;
     }
+    // Without a corner tolerance, a near-tangent join (the rounding of CAM end points) is
+    // still blended, within a tolerance far below any written digit.
+    let tol = if limits.corner_tolerance_mm > 0.0 {
+        limits.corner_tolerance_mm
+    } else if angle <= NEAR_TANGENT_RAD {
+        KINK_TOLERANCE_MM
+    } else {
+        0.0
+    };
     if let (Curve::Line(l1), Curve::Line(l2)) = (&prev.curve, &next.curve)
-        && limits.corner_tolerance_mm > 0.0
+        && tol > 0.0
         && angle < MAX_BLEND_RAD
     {
         // Each line gives at most half its length to the blend at either end.
         let reach = 2.0 * blend::REACH;
-        let h = Blend::a_for_tolerance(t1, t2, limits.corner_tolerance_mm)
-            .min(l1.length() / reach)
-            .min(l2.length() / reach);
+        let h = Blend::a_for_tolerance(t1, t2, tol).min(l1.length() / reach).min(l2.length() / reach);
         return Join::Blend(h);
     }
-    if limits.corner_tolerance_mm > 0.0
+    if tol > 0.0
         && angle < MAX_BLEND_RAD
-        && let Some(c) = curved_blend(&prev.curve, &next.curve, t1, t2, limits.corner_tolerance_mm)
+        && let Some(c) = curved_blend(&prev.curve, &next.curve, t1, t2, tol)
     {
         return Join::Curved(Box::new(c));
     }
