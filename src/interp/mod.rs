@@ -92,6 +92,30 @@ pub fn interpret(program: &Program, src: &str, options: &Options) -> (Toolpath, 
     state::Interp::new(src, options).run(program)
 }
 
+/// [`interpret`] block by block, as the parser hands them over (see `syntax::parse_each`):
+/// the program is never held whole.
+pub struct Interpreter<'a> {
+    state: state::Interp<'a>,
+    last_line: u32,
+}
+
+impl<'a> Interpreter<'a> {
+    pub fn new(src: &'a str, options: &'a Options) -> Self {
+        Interpreter { state: state::Interp::new(src, options), last_line: 0 }
+    }
+
+    /// The next block of the program.
+    pub fn block(&mut self, b: &crate::syntax::Block) {
+        self.last_line = b.line;
+        self.state.block(b);
+    }
+
+    /// The toolpath, after the last block; `tail` is the text after the program end.
+    pub fn finish(self, tail: crate::diag::Span) -> (Toolpath, Vec<Diagnostic>) {
+        self.state.finish(self.last_line, tail)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -168,11 +168,17 @@ impl<'a> Interp<'a> {
         for b in &program.blocks {
             self.block(b);
         }
+        self.finish(program.blocks.last().map_or(0, |b| b.line), program.tail)
+    }
+
+    /// Ends the program after its last block (on line `last_line`; 0 without blocks), with
+    /// the text after the program end (`tail`) passed through.
+    pub fn finish(mut self, last_line: u32, tail: Span) -> (Toolpath, Vec<Diagnostic>) {
         if let Some(n) = self.nurbs.take() {
             self.diags.push(Diagnostic::error(n.span, "NURBS block not finished at the end of the program"));
         }
         self.close_section();
-        self.tail(program);
+        self.tail(last_line, tail);
         (Toolpath { items: self.items }, self.diags)
     }
 
@@ -195,9 +201,8 @@ impl<'a> Interp<'a> {
     }
 
     /// The text after the program end, line by line, passed through unread.
-    fn tail(&mut self, program: &Program) {
-        let last = program.blocks.last().map_or(0, |b| b.line);
-        let tail = self.text(program.tail);
+    fn tail(&mut self, last: u32, tail: Span) {
+        let tail = self.text(tail);
         for (line, l) in (last + 1..).zip(tail.split_inclusive('\n')) {
             let l = l.strip_suffix('\n').unwrap_or(l);
             let l = l.strip_suffix('\r').unwrap_or(l);
@@ -224,7 +229,7 @@ impl<'a> Interp<'a> {
         if self.section.is_some() { self.pending.push(pass) } else { self.items.push(Item::Pass(pass)) }
     }
 
-    fn block(&mut self, b: &Block) {
+    pub fn block(&mut self, b: &Block) {
         let text = self.text(b.span);
         if b.percent || (b.deleted && self.options.block_delete) {
             self.stop_pass(b.line, text);

@@ -13,8 +13,10 @@ use crate::syntax;
 /// Parse and interpret: the front end shared by every command. The diagnostics of both
 /// stages together, in source order (a stable sort: on one line, the parser's first).
 pub fn front_end(src: &str, options: &interp::Options) -> (Toolpath, Vec<Diagnostic>) {
-    let (program, mut diags) = syntax::parse(src);
-    let (toolpath, more) = interp::interpret(&program, src, options);
+    // Each block is interpreted as the parser hands it over: the program is never held whole.
+    let mut interpreter = interp::Interpreter::new(src, options);
+    let (_, tail, mut diags) = syntax::parse_each(src, &mut |b| interpreter.block(&b));
+    let (toolpath, more) = interpreter.finish(tail);
     diags.extend(more);
     diags.sort_by_key(|d| d.span.start);
     (toolpath, diags)

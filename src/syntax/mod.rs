@@ -80,19 +80,32 @@ pub struct Comment {
     pub span: Span,
 }
 
-/// Texts from this size are parsed in parallel, in pieces of about `PIECE_BYTES`.
+/// Texts from this size are parsed in parallel, in pieces of about `PIECE_BYTES`, a few
+/// pieces at a time.
 const PARALLEL_FROM_BYTES: usize = 1 << 20;
 const PIECE_BYTES: usize = 1 << 18;
+const PIECES_AT_ONCE: usize = 4;
 
 /// Parses a whole program. Never panics; see the module doc.
+pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
+    let mut blocks = Vec::with_capacity(src.len() / 24);
+    let (end, tail, diags) = parse_each(src, &mut |b| blocks.push(b));
+    (Program { blocks, end, tail }, diags)
+}
+
+/// [`parse`] handing each block, in source order, to `each` rather than keeping them: returns
+/// the program end (`M2M30 { block }` counts the blocks handed over), the text after it, and
+/// the diagnostics.
 ///
 /// A large text is cut at line ends into pieces parsed in parallel, each as if a block with
 /// words came before it (the only state a line's parse depends on, besides its line number,
 /// which is added afterwards). When the first piece has no such block the text is parsed
 /// again in one go, so the result is always the one-pass parse.
-pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
+pub fn parse_each(src: &str, each: &mut dyn FnMut(Block)) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
+    let mut merge = Merge::default();
     if src.len() < PARALLEL_FROM_BYTES {
-        return finish(src, vec![Piece::parse(src, 0, src.len(), false)]);
+        merge.add(Piece::parse(src, 0, src.len(), false), each);
+        return merge.finish(src);
     }
     let mut cuts = vec![0];
     while let Some(&last) = cuts.last() {
@@ -106,12 +119,78 @@ pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
         }
     }
     cuts.push(src.len());
-    let pieces: Vec<Piece> =
-        cuts.par_windows(2).enumerate().map(|(i, w)| Piece::parse(src, w[0], w[1], i > 0)).collect();
-    if !pieces[0].seen_words && pieces[0].end.is_none() {
-        return finish(src, vec![Piece::parse(src, 0, src.len(), false)]);
+    let ranges: Vec<(usize, usize)> = cuts.windows(2).map(|w| (w[0], w[1])).collect();
+    for (g, group) in ranges.chunks(PIECES_AT_ONCE).enumerate() {
+        let pieces: Vec<Piece> =
+            group.par_iter().enumerate().map(|(i, &(a, b))| Piece::parse(src, a, b, g > 0 || i > 0)).collect();
+        if g == 0 && !pieces[0].seen_words && pieces[0].end.is_none() {
+            let mut merge = Merge::default();
+            merge.add(Piece::parse(src, 0, src.len(), false), each);
+            return merge.finish(src);
+        }
+        for piece in pieces {
+            if merge.add(piece, each) {
+                return merge.finish(src);
+            }
+        }
     }
-    finish(src, pieces)
+    merge.finish(src)
+}
+
+/// Joins the pieces of a parse, in order, up to the first program end.
+#[derive(Default)]
+struct Merge {
+    blocks: usize,
+    diags: Vec<Diagnostic>,
+    lines: u32,
+    control_warned: bool,
+    pos: usize,
+    last_line: Span,
+    end: Option<ProgramEnd>,
+}
+
+impl Merge {
+    /// Adds the next piece, its blocks handed to `each`; true when the program ends in it.
+    fn add(&mut self, piece: Piece, each: &mut dyn FnMut(Block)) -> bool {
+        let first = self.blocks;
+        self.blocks += piece.blocks.len();
+        for mut b in piece.blocks {
+            b.line = b.line.saturating_add(self.lines);
+            each(b);
+        }
+        for (i, d) in piece.diags.into_iter().enumerate() {
+            if piece.control == Some(i) {
+                if self.control_warned {
+                    continue;
+                }
+                self.control_warned = true;
+            }
+            self.diags.push(d);
+        }
+        self.lines = self.lines.saturating_add(piece.lines);
+        if piece.last_line != Span::default() {
+            self.last_line = piece.last_line;
+        }
+        self.pos = piece.pos;
+        if let Some(end) = piece.end {
+            self.end = Some(match end {
+                ProgramEnd::M2M30 { block } => ProgramEnd::M2M30 { block: first + block },
+                e => e,
+            });
+        }
+        self.end.is_some()
+    }
+
+    fn finish(mut self, src: &str) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
+        let tail = Span::new(self.pos.min(src.len()), src.len());
+        if self.end.is_none() {
+            self.diags.push(
+                Diagnostic::warning(self.last_line, "the program has neither M2/M30 nor a closing '%'")
+                    .with_hint("it is read to the end of the file; add M30 to make the end explicit"),
+            );
+        }
+        (self.end, tail, self.diags)
+    }
 }
 
 /// The parse of a run of whole lines.
@@ -225,51 +304,6 @@ impl Piece {
         piece.pos = pos;
         piece
     }
-}
-
-/// Joins the pieces of a parse, in order, up to the first program end.
-fn finish(src: &str, pieces: Vec<Piece>) -> (Program, Vec<Diagnostic>) {
-    let mut program =
-        Program { blocks: Vec::with_capacity(pieces.iter().map(|p| p.blocks.len()).sum()), ..Program::default() };
-    let mut diags = Vec::new();
-    let (mut lines, mut control_warned, mut pos) = (0u32, false, 0);
-    let mut last_line = Span::default();
-    for mut piece in pieces {
-        let first = program.blocks.len();
-        for b in &mut piece.blocks {
-            b.line = b.line.saturating_add(lines);
-        }
-        program.blocks.append(&mut piece.blocks);
-        for (i, d) in piece.diags.into_iter().enumerate() {
-            if piece.control == Some(i) {
-                if control_warned {
-                    continue;
-                }
-                control_warned = true;
-            }
-            diags.push(d);
-        }
-        lines = lines.saturating_add(piece.lines);
-        if piece.last_line != Span::default() {
-            last_line = piece.last_line;
-        }
-        pos = piece.pos;
-        if let Some(end) = piece.end {
-            program.end = Some(match end {
-                ProgramEnd::M2M30 { block } => ProgramEnd::M2M30 { block: first + block },
-                e => e,
-            });
-            break;
-        }
-    }
-    program.tail = Span::new(pos.min(src.len()), src.len());
-    if program.end.is_none() {
-        diags.push(
-            Diagnostic::warning(last_line, "the program has neither M2/M30 nor a closing '%'")
-                .with_hint("it is read to the end of the file; add M30 to make the end explicit"),
-        );
-    }
-    (program, diags)
 }
 
 /// The rules on the words of one block: one word per letter (but G and M), known and
@@ -418,7 +452,11 @@ mod tests {
 
     /// The one-pass parse, for comparison with the parallel one.
     fn serial(src: &str) -> (Program, Vec<Diagnostic>) {
-        finish(src, vec![Piece::parse(src, 0, src.len(), false)])
+        let mut merge = Merge::default();
+        let mut blocks = Vec::new();
+        merge.add(Piece::parse(src, 0, src.len(), false), &mut |b| blocks.push(b));
+        let (end, tail, diags) = merge.finish(src);
+        (Program { blocks, end, tail }, diags)
     }
 
     /// A text over the parallel threshold: `head`, then many lines of words, errors and
