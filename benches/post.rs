@@ -9,7 +9,8 @@
 //!
 //! `cargo bench --bench post -- --warm-up-time 1 --measurement-time 3`.
 //! `GCODE_RESHAPE_RASTER=FILE cargo bench --bench post` writes the raster program to FILE and
-//! runs nothing (for timing the binary on it).
+//! runs nothing (for timing the binary on it); with `GCODE_RESHAPE_RASTER_PASSES=1` the same
+//! 120,000 steps are one section (no retract between depth passes).
 
 use std::hint::black_box;
 
@@ -166,7 +167,10 @@ criterion_group!(benches, stages, reshape_axis_bench);
 
 fn main() {
     if let Some(path) = std::env::var_os("GCODE_RESHAPE_RASTER") {
-        std::fs::write(&path, raster::program(4, 50)).expect("writes the raster program");
+        // GCODE_RESHAPE_RASTER_PASSES=1: the same 120,000 steps as one section of 200 rows.
+        let passes = std::env::var("GCODE_RESHAPE_RASTER_PASSES").ok().and_then(|p| p.parse().ok()).unwrap_or(4);
+        let passes: usize = if passes == 1 { 1 } else { 4 };
+        std::fs::write(&path, raster::program(passes, 200 / passes)).expect("writes the raster program");
         return;
     }
     benches();

@@ -5,35 +5,20 @@
 
 #[path = "planner/butterfly.rs"]
 mod butterfly;
+#[path = "planner/common.rs"]
+mod common;
 
 use butterfly::paper_limits;
 
+use common::{distance_to_polyline, point, polyline, project, raster, section, v};
 use gcode_reshape::AXES;
 use gcode_reshape::diag::Span;
 use gcode_reshape::geometry::{Arc, Curve, Line, Plane, Vec3};
-use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
+use gcode_reshape::interp::{Feed, Move};
 use gcode_reshape::plan::{Limits, Trajectory, plan_section};
 
 fn mv(curve: Curve, feed: Feed) -> Move {
     Move { curve, feed, line: 1, span: Span::default() }
-}
-
-fn section(moves: Vec<Move>) -> Section {
-    let start = moves[0].curve.start_point();
-    Section {
-        start,
-        moves,
-        inline: Vec::new(),
-        output: OutputMode { inch: false, incremental: false, inverse_time: false, feed: None },
-    }
-}
-
-fn polyline(points: &[Vec3], mm_s: f64) -> Section {
-    section(points.windows(2).map(|w| mv(Curve::Line(Line { p0: w[0], p1: w[1] }), Feed::Rate { mm_s })).collect())
-}
-
-fn v(p: &[f64; AXES]) -> Vec3 {
-    Vec3::new(p[0], p[1], p[2])
 }
 
 /// Largest ratios of the sampled motion to the limits: (axis acceleration / acc_max,
@@ -69,31 +54,6 @@ fn assert_rest_to_rest(t: &Trajectory, start: Vec3, end: Vec3) {
     let n = t.points.len();
     assert!((v(&t.points[1]) - start).norm() < 0.5 * 3000.0 * 1e-6 * 2.0, "starts from rest");
     assert!((v(&t.points[n - 2]) - end).norm() < 0.5 * 3000.0 * 1e-6 * 2.0, "ends at rest");
-}
-
-/// The parameter of the point of `curve` nearest `p`, searched near `u_prev` onwards.
-fn project(curve: &Curve, p: Vec3, u_prev: f64, window: f64) -> (f64, f64) {
-    let (a, b) = curve.domain();
-    let (mut best_u, mut best_d) = (u_prev, f64::INFINITY);
-    for i in 0..=64 {
-        let u = (u_prev + window * i as f64 / 64.0).min(b).max(a);
-        let d = (curve.point(u) - p).norm();
-        if d < best_d {
-            (best_u, best_d) = (u, d);
-        }
-    }
-    let mut u = best_u;
-    for _ in 0..30 {
-        let d = curve.derivs(u);
-        let r = d.p - p;
-        let f = r.dot(&d.d1);
-        let fp = d.d1.norm_squared() + r.dot(&d.d2);
-        if fp <= 0.0 {
-            break;
-        }
-        u = (u - f / fp).clamp(a, b);
-    }
-    (u, (curve.point(u) - p).norm().min(best_d))
 }
 
 /// Every sample on the curve within `tol`, every chord within `chord` of the curve.
@@ -218,31 +178,6 @@ fn near_tangent_joins_pass_at_speed_without_tolerance() {
     for p in &t.points {
         assert!(distance_to_polyline(v(p), &path) < 1e-5 + 1e-6);
     }
-}
-
-/// A CAM-like raster: 0.1 mm G1 steps over a wavy surface, with turns at the ends of rows.
-fn raster(rows: usize, row_mm: f64) -> Vec<Vec3> {
-    let mut pts = Vec::new();
-    for r in 0..rows {
-        let y = r as f64 * 0.5;
-        let n = (row_mm / 0.1).round() as usize;
-        for i in 0..=n {
-            let i = if r % 2 == 0 { i } else { n - i };
-            let x = i as f64 * 0.1;
-            pts.push(Vec3::new(x, y, 0.5 * (x * 0.3).sin() * (y * 0.2).cos()));
-        }
-    }
-    pts
-}
-
-fn distance_to_polyline(p: Vec3, pts: &[Vec3]) -> f64 {
-    pts.windows(2)
-        .map(|w| {
-            let seg = w[1] - w[0];
-            let x = ((p - w[0]).dot(&seg) / seg.norm_squared()).clamp(0.0, 1.0);
-            (p - (w[0] + seg * x)).norm()
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 #[test]
@@ -399,10 +334,6 @@ fn a_move_on_a_missing_axis_is_refused() {
 mod properties {
     use super::*;
     use proptest::prelude::*;
-
-    fn point() -> impl Strategy<Value = Vec3> {
-        (-20.0..20.0f64, -20.0..20.0f64, -2.0..2.0f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
-    }
 
     proptest! {
         // A fixed seed: the same cases on every run.

@@ -195,14 +195,7 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         axes[a] = Some(AxisProfile {
             vel_max_mm_s: c.positive("vel_max_mm_s", &ax.vel_max_mm_s),
             acc_max_mm_s2: c.positive("acc_max_mm_s2", &ax.acc_max_mm_s2),
-            jerk_max_mm_s3: ax.jerk_max_mm_s3.as_ref().map(|j| {
-                // Refused rather than ignored: a limit the planner does not keep must not
-                // look as if it were kept.
-                c.error_at_key(j, "`jerk_max_mm_s3` is not honoured by the planner yet (no jerk-limited profiles)")
-                    .hints
-                    .push("remove the key: the planner limits velocity and acceleration per axis".into());
-                *j.get_ref()
-            }),
+            jerk_max_mm_s3: ax.jerk_max_mm_s3.as_ref().map(|j| c.positive("jerk_max_mm_s3", j)),
             travel_mm,
             model,
             plant,

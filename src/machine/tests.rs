@@ -231,9 +231,15 @@ fn axes() {
 }
 
 #[test]
-fn jerk_limit_is_refused_not_ignored() {
-    check(
-        &edit("acc_max_mm_s2 = 3000.0\n", "acc_max_mm_s2 = 3000.0\njerk_max_mm_s3 = 1e5\n"),
-        &["14:1: `jerk_max_mm_s3` is not honoured by the planner yet (no jerk-limited profiles)"],
-    );
+fn jerk_limits_reach_the_planner() {
+    let with = |v: &str| edit("acc_max_mm_s2 = 3000.0\n", &format!("acc_max_mm_s2 = 3000.0\njerk_max_mm_s3 = {v}\n"));
+    let p = load(&with("1e5")).unwrap();
+    assert_eq!(p.axes[0].as_ref().unwrap().jerk_max_mm_s3, Some(1e5));
+    assert_eq!(p.limits().jerk_max_mm_s3, [Some(1e5), None, None]);
+    assert_eq!(load(GOOD).unwrap().limits().jerk_max_mm_s3, [None; 3]);
+    check(&with("0.0"), &["14:1: `jerk_max_mm_s3` must be a positive number, found 0"]);
+    check(&with("-2e5"), &["14:1: `jerk_max_mm_s3` must be a positive number, found -200000"]);
+    check(&with("inf"), &["14:1: `jerk_max_mm_s3` must be a positive number, found inf"]);
+    check(&with("nan"), &["14:1: `jerk_max_mm_s3` must be a positive number, found NaN"]);
+    check(&with("\"fast\""), &["14:18: invalid type: string \"fast\", expected f64"]);
 }

@@ -171,10 +171,14 @@ pub fn post_with(
         (next_plan, next) = (following, next + 1);
         let move_lines = if keep == Keep::Nothing { Vec::new() } else { s.moves.iter().map(|m| m.line).collect() };
         let out = SectionOutput { trajectory, command, move_lines };
-        diags.extend(super::safety::check_section(s, &out.trajectory, out.command(), profile, &mut safety));
         let dense = Dense { command: out.command(), move_end_sample: &out.trajectory.move_end_sample };
         text.reserve(40 * dense.command.len());
-        emit::section(&mut text, s, &dense, &format);
+        // The checks and the text of the section are independent: both at once.
+        let (checked, ()) = rayon::join(
+            || super::safety::check_section(s, &out.trajectory, out.command(), profile, &mut safety),
+            || emit::section(&mut text, s, &dense, &format),
+        );
+        diags.extend(checked);
         if let Some(b) = &mut builder {
             b.add(&out.run());
         }

@@ -1,6 +1,7 @@
 //! `Section` -> `Trajectory`: a feedrate-limited, near time-optimal motion sampled at the
 //! interpolation period, from rest at the section's start to rest at its end.
 
+mod jerk;
 mod path;
 mod sample;
 mod topp;
@@ -83,9 +84,16 @@ pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Di
             sample::sample_timed(&path, moves, limits.period_s, start)
         } else {
             let path = path::build(moves, limits, true);
-            let prof = topp::profile(&path.nodes, &limits.acc_max_mm_s2);
             let end = moves.last().map_or(start, |m| m.curve.end_point());
-            sample::sample_planned(&path, &prof, limits.period_s, start, end)
+            if limits.jerk_max_mm_s3.iter().any(Option::is_some) {
+                jerk::sample_limited(&path, limits, start, end).ok_or_else(|| {
+                    Diagnostic::error(moves[0].span, "the planner could not keep `jerk_max_mm_s3` on this run of moves")
+                        .with_hint("raise the jerk limit or lower the feed")
+                })?
+            } else {
+                let prof = topp::profile(&path.nodes, &limits.acc_max_mm_s2);
+                sample::sample_planned(&path, &prof, limits.period_s, start, end)
+            }
         };
         let offset = traj.points.len() - 1;
         if offset == 0 && run.points.first() == traj.points.first() {
@@ -144,12 +152,13 @@ fn check_move(m: &Move, limits: &Limits) -> Result<(), Diagnostic> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::geometry::Line;
     use crate::interp::OutputMode;
 
-    fn limits() -> Limits {
+    /// The seed paper's limits (150 mm/s, 3000 mm/s^2 per axis, 1 ms), exact stops, no jerk.
+    pub(crate) fn limits() -> Limits {
         Limits {
             period_s: 1e-3,
             feed_max_mm_s: 150.0,

@@ -39,7 +39,17 @@ pub enum Piece<'a> {
     /// A programmed curve cut short by the blends of its corners: its parameters [u0, u1].
     Sub(&'a Curve, f64, f64),
     Line(Line),
-    Blend(Blend),
+    /// The blend of a corner between two lines (`Blend::new` of these; kept by its corner and
+    /// directions, 80 bytes rather than the 144 of its control points: a dense raster has one
+    /// per step).
+    Corner {
+        c: Vec3,
+        t1: Vec3,
+        t2: Vec3,
+        h: f64,
+    },
+    /// The blend of a corner with an arc or a spline on either side.
+    Blend(Box<Blend>),
 }
 
 impl Piece<'_> {
@@ -54,6 +64,7 @@ impl Piece<'_> {
         match self {
             Piece::Curve(c) | Piece::Sub(c, ..) => c.point(u),
             Piece::Line(l) => l.point(u),
+            Piece::Corner { c, t1, t2, h } => Blend::new(*c, *t1, *t2, *h).point(u),
             Piece::Blend(b) => b.point(u),
         }
     }
@@ -61,6 +72,7 @@ impl Piece<'_> {
         match self {
             Piece::Curve(c) | Piece::Sub(c, ..) => c.derivs(u),
             Piece::Line(l) => l.derivs(u),
+            Piece::Corner { c, t1, t2, h } => Blend::new(*c, *t1, *t2, *h).derivs(u),
             Piece::Blend(b) => b.derivs(u),
         }
     }
@@ -325,17 +337,17 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
             Some(Join::Blend(a)) => {
                 let next = &moves[live[k + 1]];
                 let (Curve::Line(l1), Curve::Line(l2)) = (&mv.curve, &next.curve) else { unreachable!() };
-                let bl = Blend::new(l1.p1, unit(l1.p1 - l1.p0), unit(l2.p1 - l2.p0), *a);
+                let corner = Piece::Corner { c: l1.p1, t1: unit(l1.p1 - l1.p0), t2: unit(l2.p1 - l2.p0), h: *a };
                 let f = feed.min(feed_mm_s(next, limits));
                 let s0 = s;
-                s = add_piece(&mut path, Piece::Blend(bl), s, f, limits, f64::INFINITY, 2);
+                s = add_piece(&mut path, corner, s, f, limits, f64::INFINITY, 2);
                 // The blend is symmetric: its midpoint, nearest the corner, is halfway along.
                 path.move_end_s[j] = 0.5 * (s0 + s);
             }
             Some(Join::Curved(c)) => {
                 let f = feed.min(feed_mm_s(&moves[live[k + 1]], limits));
                 let s0 = s;
-                s = add_piece(&mut path, Piece::Blend(c.blend.clone()), s, f, limits, f64::INFINITY, 2);
+                s = add_piece(&mut path, Piece::Blend(Box::new(c.blend.clone())), s, f, limits, f64::INFINITY, 2);
                 // The blend's nearest approach to the corner, for the move's end.
                 path.move_end_s[j] = 0.5 * (s0 + s);
             }

@@ -22,12 +22,12 @@ pub struct RunSamples {
     pub move_end: Vec<usize>,
 }
 
-fn arr(p: Vec3) -> [f64; AXES] {
+pub(super) fn arr(p: Vec3) -> [f64; AXES] {
     [p.x, p.y, p.z]
 }
 
 /// The point at arc length `s` within the grid interval starting at node `i`.
-fn point_at(path: &Path, i: usize, s: f64) -> Vec3 {
+pub(super) fn point_at(path: &Path, i: usize, s: f64) -> Vec3 {
     let n0 = &path.nodes[i];
     let Some(n1) = path.nodes.get(i + 1).filter(|n1| n1.piece == n0.piece && n1.s > n0.s) else {
         return path.pieces[n0.piece as usize].point(n0.u);
@@ -57,7 +57,7 @@ fn periods(duration_s: f64, period_s: f64) -> usize {
     (duration_s / period_s - 1e-6).ceil().max(1.0) as usize
 }
 
-fn mark_move_ends(move_end_s: &[f64], s: f64, k: usize, next: &mut usize, out: &mut [usize]) {
+pub(super) fn mark_move_ends(move_end_s: &[f64], s: f64, k: usize, next: &mut usize, out: &mut [usize]) {
     while *next < out.len() && s >= move_end_s[*next] - 1e-9 {
         out[*next] = k;
         *next += 1;
@@ -77,6 +77,24 @@ pub fn sample_planned(path: &Path, prof: &Profile, period_s: f64, start: Vec3, e
         }
         return RunSamples { points, move_end };
     }
+    let at = time_law(nodes, prof, period_s);
+    let steps = at.len();
+    let mut next = 0;
+    for (k, &(_, s)) in at.iter().enumerate() {
+        mark_move_ends(&path.move_end_s, s, k, &mut next, &mut move_end);
+    }
+    mark_move_ends(&path.move_end_s, f64::INFINITY, steps, &mut next, &mut move_end);
+    let mut points: Vec<[f64; AXES]> = Vec::with_capacity(steps + 1);
+    points.push(arr(start));
+    points.par_extend(at[1..].par_iter().with_min_len(4096).map(|&(i, s)| arr(point_at(path, i, s))));
+    points.push(arr(end));
+    RunSamples { points, move_end }
+}
+
+/// The time law of a profile on a grid of at least two nodes: each sample's grid interval and
+/// arc length at t = k * period, k = 0..steps (the end, at `steps`, excluded).
+pub(super) fn time_law(nodes: &[Node], prof: &Profile, period_s: f64) -> Vec<(usize, f64)> {
+    let n = nodes.len();
     // The time at each node, t_{i+1} = t_i + dt_i, summed once for the total and again (the
     // same sums, so the same values) as the samples advance, rather than kept per node.
     // A profile whose time is not finite (speeds that underflow on a degenerate curve) is
@@ -99,10 +117,10 @@ pub fn sample_planned(path: &Path, prof: &Profile, period_s: f64, start: Vec3, e
     let total = if creep { (0..n - 1).fold(0.0, |t, i| t + dt_of(i, true)) } else { total };
     let steps = periods(total, period_s);
     let lambda = total / (steps as f64 * period_s);
-    // Each sample's interval and arc length, in order (cheap); then its point on the curve
-    // (the costly part), in parallel: the same values whatever the scheduling.
+    // Each sample's interval and arc length, in order (cheap); its point on the curve (the
+    // costly part) is the caller's.
     let mut at = Vec::with_capacity(steps + 1);
-    let (mut i, mut next) = (0, 0);
+    let mut i = 0;
     // t_i and t_{i+1}.
     let (mut t0, mut t1) = (0.0, dt_of(0, creep));
     for k in 0..steps {
@@ -121,14 +139,8 @@ pub fn sample_planned(path: &Path, prof: &Profile, period_s: f64, start: Vec3, e
         };
         let s = s.clamp(n0.s, n1.s.max(n0.s));
         at.push((i, s));
-        mark_move_ends(&path.move_end_s, s, k, &mut next, &mut move_end);
     }
-    mark_move_ends(&path.move_end_s, f64::INFINITY, steps, &mut next, &mut move_end);
-    let mut points: Vec<[f64; AXES]> = Vec::with_capacity(steps + 1);
-    points.push(arr(start));
-    points.par_extend(at[1..].par_iter().with_min_len(4096).map(|&(i, s)| arr(point_at(path, i, s))));
-    points.push(arr(end));
-    RunSamples { points, move_end }
+    at
 }
 
 /// A run under inverse time (G93): every move takes its programmed duration at constant

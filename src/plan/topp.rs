@@ -75,7 +75,21 @@ fn is_join(n0: &Node, n1: &Node) -> bool {
 }
 
 pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
+    profile_scaled(nodes, acc_max, None)
+}
+
+/// The profile with the acceleration limits of each interval scaled by the smaller of its two
+/// nodes' factors in `scale` (the jerk-limited planner lowers them where jerk needs it);
+/// `None` is [`profile`] exactly.
+pub fn profile_scaled(nodes: &[Node], acc_max: &[f64; AXES], scale: Option<&[f64]>) -> Profile {
     let acc: [f64; AXES] = std::array::from_fn(|a| acc_max[a] * ACC_MARGIN);
+    let acc_of = |i: usize| match scale {
+        None => acc,
+        Some(f) => {
+            let f = f[i].min(f[i + 1]);
+            std::array::from_fn(|a| acc[a] * f)
+        }
+    };
     let n = nodes.len();
     let mut k = vec![0.0; n];
     if n == 0 {
@@ -89,7 +103,7 @@ pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
             continue;
         }
         let ds2 = 2.0 * (n1.s - n0.s);
-        let b = bands(n0, n1, &acc);
+        let b = bands(n0, n1, &acc_of(i));
         let mut ub = n0.cap.min(b.cap);
         for j in 0..b.n {
             let k1 = 1.0 + ds2 * b.d[j];
@@ -112,7 +126,7 @@ pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
             continue;
         }
         let ds2 = 2.0 * (n1.s - n0.s);
-        let b = band_lines(n0, n1, &acc);
+        let b = band_lines(n0, n1, &acc_of(i));
         let mut hi = f64::INFINITY;
         for j in 0..b.n {
             hi = hi.min(b.c[j] + b.d[j] * v[i]);

@@ -81,10 +81,10 @@ pub struct Comment {
 }
 
 /// Texts from this size are parsed in parallel, in pieces of about `PIECE_BYTES`, a few
-/// pieces at a time.
+/// pieces at a time (the next ones while the blocks of these are handed over).
 const PARALLEL_FROM_BYTES: usize = 1 << 20;
-const PIECE_BYTES: usize = 1 << 18;
-const PIECES_AT_ONCE: usize = 4;
+const PIECE_BYTES: usize = 1 << 17;
+const PIECES_AT_ONCE: usize = 2;
 
 /// Parses a whole program. Never panics; see the module doc.
 pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
@@ -101,7 +101,7 @@ pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
 /// words came before it (the only state a line's parse depends on, besides its line number,
 /// which is added afterwards). When the first piece has no such block the text is parsed
 /// again in one go, so the result is always the one-pass parse.
-pub fn parse_each(src: &str, each: &mut dyn FnMut(Block)) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
+pub fn parse_each(src: &str, each: &mut (dyn FnMut(Block) + Send)) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
     let mut merge = Merge::default();
     if src.len() < PARALLEL_FROM_BYTES {
         merge.add(Piece::parse(src, 0, src.len(), false), each);
@@ -120,19 +120,25 @@ pub fn parse_each(src: &str, each: &mut dyn FnMut(Block)) -> (Option<ProgramEnd>
     }
     cuts.push(src.len());
     let ranges: Vec<(usize, usize)> = cuts.windows(2).map(|w| (w[0], w[1])).collect();
-    for (g, group) in ranges.chunks(PIECES_AT_ONCE).enumerate() {
-        let pieces: Vec<Piece> =
-            group.par_iter().enumerate().map(|(i, &(a, b))| Piece::parse(src, a, b, g > 0 || i > 0)).collect();
-        if g == 0 && !pieces[0].seen_words && pieces[0].end.is_none() {
-            let mut merge = Merge::default();
-            merge.add(Piece::parse(src, 0, src.len(), false), each);
-            return merge.finish(src);
+    let groups: Vec<&[(usize, usize)]> = ranges.chunks(PIECES_AT_ONCE).collect();
+    let parse_group = |g: usize| -> Vec<Piece> {
+        groups[g].par_iter().enumerate().map(|(i, &(a, b))| Piece::parse(src, a, b, g > 0 || i > 0)).collect()
+    };
+    let mut current = parse_group(0);
+    if !current[0].seen_words && current[0].end.is_none() {
+        merge.add(Piece::parse(src, 0, src.len(), false), each);
+        return merge.finish(src);
+    }
+    // Each group's blocks are handed over while the next group is parsed.
+    for g in 0..groups.len() {
+        let (ended, next) = rayon::join(
+            || current.into_iter().any(|piece| merge.add(piece, each)),
+            || (g + 1 < groups.len()).then(|| parse_group(g + 1)),
+        );
+        if ended {
+            break;
         }
-        for piece in pieces {
-            if merge.add(piece, each) {
-                return merge.finish(src);
-            }
-        }
+        current = next.unwrap_or_default();
     }
     merge.finish(src)
 }
@@ -151,7 +157,7 @@ struct Merge {
 
 impl Merge {
     /// Adds the next piece, its blocks handed to `each`; true when the program ends in it.
-    fn add(&mut self, piece: Piece, each: &mut dyn FnMut(Block)) -> bool {
+    fn add(&mut self, piece: Piece, each: &mut (dyn FnMut(Block) + Send)) -> bool {
         let first = self.blocks;
         self.blocks += piece.blocks.len();
         for mut b in piece.blocks {
