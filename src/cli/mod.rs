@@ -171,6 +171,9 @@ impl MotionProgress {
     pub fn update(&mut self, done: f64, total: f64) {
         if self.terminal && !self.shown && self.bar.elapsed() > Duration::from_secs(1) {
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            // Redrawn now and then: a draw that falls within the target's rate limit is
+            // dropped, and the next update may be seconds away.
+            self.bar.enable_steady_tick(Duration::from_millis(250));
             self.shown = true;
         }
         if total > 0.0 {

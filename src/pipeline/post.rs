@@ -164,11 +164,17 @@ pub fn post_with(
             (next_plan, next) = (plan_at(next), next + 1);
             continue;
         };
+        // Within a long section, the bar moves at its stages too (shares of a section's work
+        // on a dense raster: planning 40%, reshaping 45%, checks and text the rest).
+        let planned = trajectory.points.len().saturating_sub(1) as f64 * trajectory.period_s;
+        let total = done + planned + remaining.max(0.0);
+        progress(done + 0.40 * planned, total);
         let (command, following) = rayon::join(
             || if options.no_reshape { Vec::new() } else { reshape_command(s, &trajectory, profile, options) },
             || plan_at(next),
         );
         (next_plan, next) = (following, next + 1);
+        progress(done + 0.85 * planned, total);
         let move_lines = if keep == Keep::Nothing { Vec::new() } else { s.moves.iter().map(|m| m.line).collect() };
         let out = SectionOutput { trajectory, command, move_lines };
         let dense = Dense { command: out.command(), move_end_sample: &out.trajectory.move_end_sample };
@@ -313,6 +319,11 @@ mod tests {
         let r = post(src, profile, options, &mut |done, total| calls.push((done, total)));
         if r.is_ok() {
             assert_eq!(calls.last().map(|c| c.0), calls.last().map(|c| c.1), "progress ends at the total");
+            assert!(calls.windows(2).all(|w| w[1].0 >= w[0].0), "progress never goes back: {calls:?}");
+            assert!(calls.iter().all(|c| c.0 <= c.1), "never beyond the total: {calls:?}");
+            // Each section reports its planning, its reshaping and its end as it goes.
+            let sections = sections_of(&front_end(src, &options.interp).0).count();
+            assert_eq!(calls.len(), 2 + 3 * sections, "{calls:?}");
         }
         r
     }
