@@ -82,15 +82,8 @@ impl SimulateOutput {
     }
 }
 
-/// Running sums of one axis's error.
-#[derive(Clone, Copy, Default)]
-struct Acc {
-    max: f64,
-    sum_sq: f64,
-    n: usize,
-    at_sample: usize,
-    line: u32,
-}
+/// Running figures of one axis's error: where the largest is (sample, line).
+type Acc = crate::report::PeakRms<(usize, u32)>;
 
 /// A planned section and the command the controller gets for it.
 struct Planned<'a> {
@@ -181,16 +174,11 @@ pub fn simulate(
             let acc = &mut acc[a];
             for k in 0..n {
                 let desired = p.traj.points.get(k).map_or(end, |q| q[a]);
-                let e = desired - r.pos[k];
-                acc.sum_sq += e * e;
-                if e.abs() > acc.max {
-                    acc.max = e.abs();
-                    acc.at_sample = sample0 + k;
+                acc.add(desired - r.pos[k], || {
                     let mv = p.traj.move_of_sample(k.min(p.traj.points.len() - 1));
-                    acc.line = p.section.moves.get(mv).map_or(0, |m| m.line);
-                }
+                    (sample0 + k, p.section.moves.get(mv).map_or(0, |m| m.line))
+                });
             }
-            acc.n += n;
             let log = &mut logged[slot];
             log.cmd.extend_from_slice(&cmd);
             log.pos.extend(r.pos.iter().map(|&x| quantise(x, plant.encoder_mm)));
@@ -203,13 +191,7 @@ pub fn simulate(
         .filter(|&a| moved[a])
         .map(|a| {
             let s = acc[a];
-            AxisError {
-                axis: a,
-                max_um: s.max * 1e3,
-                rms_um: if s.n == 0 { 0.0 } else { (s.sum_sq / s.n as f64).sqrt() * 1e3 },
-                at_s: s.at_sample as f64 * dt,
-                line: s.line,
-            }
+            AxisError { axis: a, max_um: s.max * 1e3, rms_um: s.rms() * 1e3, at_s: s.at.0 as f64 * dt, line: s.at.1 }
         })
         .collect();
     let pos_decimals = (0..AXES)

@@ -92,20 +92,20 @@ const SERIES_POINTS: usize = 4000;
 /// Half-width of the corner view, in samples.
 const CORNER_HALF_WINDOW: usize = 60;
 
-struct Acc {
-    max: f64,
-    at: At,
+/// The largest magnitude of a series, where it happens, and the sums for its RMS (the
+/// report's and `simulate`'s error figures).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PeakRms<T> {
+    pub max: f64,
+    pub at: T,
     sum_sq: f64,
     n: usize,
 }
 
-impl Acc {
-    fn new() -> Self {
-        Acc { max: 0.0, at: At::default(), sum_sq: 0.0, n: 0 }
-    }
+impl<T> PeakRms<T> {
     /// `at` is asked only when `v` is a new largest value: finding a sample's block is a
     /// search, and most samples are not the largest.
-    fn add(&mut self, v: f64, at: impl FnOnce() -> At) {
+    pub fn add(&mut self, v: f64, at: impl FnOnce() -> T) {
         if v.abs() > self.max {
             self.max = v.abs();
             self.at = at();
@@ -113,9 +113,17 @@ impl Acc {
         self.sum_sq += v * v;
         self.n += 1;
     }
+
+    pub fn rms(&self) -> f64 {
+        if self.n == 0 { 0.0 } else { (self.sum_sq / self.n as f64).sqrt() }
+    }
+}
+
+type Acc = PeakRms<At>;
+
+impl Acc {
     fn stats(&self) -> ErrorStats {
-        let rms = if self.n == 0 { 0.0 } else { (self.sum_sq / self.n as f64).sqrt() };
-        ErrorStats { max_um: round3(self.max * 1e3), rms_um: round3(rms * 1e3), at: self.at }
+        ErrorStats { max_um: round3(self.max * 1e3), rms_um: round3(self.rms() * 1e3), at: self.at }
     }
 }
 
@@ -184,12 +192,6 @@ impl AxisFigures {
     }
 }
 
-impl Default for Acc {
-    fn default() -> Self {
-        Acc::new()
-    }
-}
-
 impl<'p> Builder<'p> {
     pub fn new(profile: &'p Profile) -> Self {
         Builder {
@@ -246,7 +248,7 @@ impl<'p> Builder<'p> {
             let fig = &mut self.axes[a];
             let plant = ax.plant.map(|p| p.stribeck);
             if plant.is_some() && fig.before.is_none() {
-                (fig.before, fig.after) = (Some(Acc::new()), Some(Acc::new()));
+                (fig.before, fig.after) = (Some(Acc::default()), Some(Acc::default()));
             }
             let (Some(desired), Some(command)) = (desired, command) else {
                 fig.add_standing(s, n, t0, dt);
