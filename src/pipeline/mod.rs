@@ -15,7 +15,7 @@ use crate::syntax;
 pub fn front_end(src: &str, options: &interp::Options) -> (Toolpath, Vec<Diagnostic>) {
     // Each block is interpreted as the parser hands it over: the program is never held whole.
     let mut interpreter = interp::Interpreter::new(src, options);
-    let (_, tail, mut diags) = syntax::parse_each(src, &mut |b| interpreter.block(&b));
+    let (_, tail, mut diags) = syntax::parse_each(src, &mut |b| interpreter.block(b));
     let (toolpath, more) = interpreter.finish(tail);
     diags.extend(more);
     diags.sort_by_key(|d| d.span.start);

@@ -70,7 +70,8 @@ pub fn window(limits: &Limits, acc: &[f64; AXES]) -> Option<usize> {
 /// Plans and samples a run of feed moves under the jerk limits as well. `None` when some
 /// stretch still exceeds a limit after the last pass.
 pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> Option<RunSamples> {
-    let nodes = &path.nodes;
+    // The stretches are slices of the grid: it is built in one piece for this planner.
+    let nodes = path.nodes.flat()?;
     let n = nodes.len();
     if n < 2 {
         return Some(sample::sample_planned(path, &Profile { v: Vec::new() }, limits.period_s, start, end));
@@ -93,7 +94,7 @@ pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> O
         let p0 = points[points.len() - 1];
         let p1 = if b == n - 1 { arr(end) } else { arr(point_at(path, b, nodes[b].s)) };
         let (acc, m) = stretch_acc(&nodes[a..=b], limits, &caps[a..=b])?;
-        let st = Stretch { path, limits, a, b, m, acc, caps: &caps[a..=b] };
+        let st = Stretch { path, nodes, limits, a, b, m, acc, caps: &caps[a..=b] };
         let (sf, pts) = st.plan(p0, p1)?;
         let offset = points.len() - 1;
         for (k, &s) in sf.iter().enumerate() {
@@ -172,6 +173,8 @@ fn stretch_acc(nodes: &[Node], limits: &Limits, caps: &[f64]) -> Option<([f64; A
 /// One stretch of the run between exact stops: nodes `a..=b`, at rest at both ends.
 struct Stretch<'p, 'a> {
     path: &'p Path<'a>,
+    /// The whole grid of the path.
+    nodes: &'p [Node],
     limits: &'p Limits,
     a: usize,
     b: usize,
@@ -191,7 +194,7 @@ struct Fix {
 
 impl Stretch<'_, '_> {
     fn nodes(&self) -> &[Node] {
-        &self.path.nodes[self.a..=self.b]
+        &self.nodes[self.a..=self.b]
     }
 
     /// The averaged time law and its samples (from `p0` to `p1`, both exact).
@@ -254,7 +257,7 @@ impl Stretch<'_, '_> {
 
     /// The grid interval (a node index of the whole path) and arc length of every sample.
     fn intervals(&self, sf: &[f64]) -> Vec<(usize, f64)> {
-        let nodes = &self.path.nodes;
+        let nodes = self.nodes;
         let mut i = self.a;
         sf.iter()
             .map(|&s| {
@@ -269,7 +272,7 @@ impl Stretch<'_, '_> {
     /// The static cap on the squared speed at arc length `s` in interval `i`, linear between
     /// the nodes (as the profile's v is), the stretch's ends (at rest) left out.
     fn static_cap(&self, i: usize, s: f64) -> f64 {
-        let nodes = &self.path.nodes;
+        let nodes = self.nodes;
         let (n0, n1) = (&nodes[i], &nodes[i + 1]);
         let (c0, c1) = match (i == self.a, i + 1 == self.b) {
             (true, true) => return f64::INFINITY,
@@ -299,7 +302,7 @@ impl Stretch<'_, '_> {
             let (x0, x1, x2, x3) = (p(0), p(1), p(2), p(3));
             let d2s = s(0) - 2.0 * s(1) + s(2);
             let d3s = s(0) - 3.0 * s(1) + 3.0 * s(2) - s(3);
-            let tan = &self.path.nodes[at[k].0].tan;
+            let tan = &self.nodes[at[k].0].tan;
             let mut fix = Fix { k, cap: 1.0, acc: 1.0 };
             for a in 0..AXES {
                 let vel = (x0[a] - x1[a]).abs() / t;

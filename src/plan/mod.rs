@@ -80,12 +80,14 @@ pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Di
         let last = traj.points[traj.points.len() - 1];
         let start = Vec3::new(last[0], last[1], last[2]);
         let run = if timed {
-            let path = path::build(moves, limits, false);
+            let path = path::build(moves, limits, false, true);
             sample::sample_timed(&path, moves, limits.period_s, start)
         } else {
-            let path = path::build(moves, limits, true);
+            let jerk = limits.jerk_max_mm_s3.iter().any(Option::is_some);
+            // The jerk-limited planner works on slices of the grid: built in one piece.
+            let path = path::build(moves, limits, true, !jerk);
             let end = moves.last().map_or(start, |m| m.curve.end_point());
-            if limits.jerk_max_mm_s3.iter().any(Option::is_some) {
+            if jerk {
                 jerk::sample_limited(&path, limits, start, end).ok_or_else(|| {
                     Diagnostic::error(moves[0].span, "the planner could not keep `jerk_max_mm_s3` on this run of moves")
                         .with_hint("raise the jerk limit or lower the feed")

@@ -101,8 +101,8 @@ pub struct Node {
 
 /// The path of a run of moves and its grid.
 pub struct Path<'a> {
-    pub pieces: Vec<Piece<'a>>,
-    pub nodes: Vec<Node>,
+    pub pieces: Halves<Piece<'a>>,
+    pub nodes: Halves<Node>,
     /// For each move of the run, the arc length where it ends (at a blended corner: the
     /// blend's midpoint, nearest the corner).
     pub move_end_s: Vec<f64>,
@@ -282,7 +282,12 @@ fn curved_blend(prev: &Curve, next: &Curve, t1: Vec3, t2: Vec3, tol: f64) -> Opt
 }
 
 /// Builds the pieces and grid of a run of moves (all under `Feed::Rate` or all timed).
-pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
+pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool, split: bool) -> Path<'a> {
+    build_in(moves, limits, blend, if split { PARALLEL_FROM_MOVES } else { usize::MAX })
+}
+
+/// [`build`], in two halves from `parallel_from` live moves.
+fn build_in<'a>(moves: &'a [Move], limits: &Limits, blend: bool, parallel_from: usize) -> Path<'a> {
     let live: Vec<usize> = (0..moves.len()).filter(|&j| !moves[j].curve.is_point(MIN_LENGTH_MM)).collect();
     let joins: Vec<Join> = live
         .windows(2)
@@ -295,15 +300,93 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
             }
         })
         .collect();
+    let n = live.len();
+    if n < parallel_from.max(2) {
+        let part = build_part(moves, &live, &joins, 0..n, limits, n);
+        let mut path = Path {
+            pieces: Halves::one(part.path.pieces),
+            nodes: Halves::one(part.path.nodes),
+            move_end_s: part.path.move_end_s,
+        };
+        finish_path(&mut path);
+        return path;
+    }
+    // Two halves at once, kept as they are built (copying the second after the first would
+    // touch its memory twice); the second's arc lengths and piece indices are shifted, and
+    // the join caps carried across (a fixed cut: the same bits on any machine).
+    let mid = n / 2;
+    let (first, mut second) = rayon::join(
+        || build_part(moves, &live, &joins, 0..mid, limits, mid),
+        || build_part(moves, &live, &joins, mid..n, limits, n - mid),
+    );
+    let (mut head, tail) = (first.path, &mut second.path);
+    let (s0, i0) = (first.end_s, head.pieces.len() as u32);
+    if second.back_cap < f64::INFINITY
+        && let Some(last) = head.nodes.last_mut()
+    {
+        last.cap = last.cap.min(second.back_cap);
+    }
+    for node in &mut tail.nodes {
+        node.s += s0;
+        node.piece += i0;
+    }
+    if let Some(i) = second.takes_pending_at {
+        let node = &mut tail.nodes[i];
+        node.cap = node.cap.min(first.pending_out.unwrap_or(f64::INFINITY));
+    }
+    for (e, &f) in head.move_end_s.iter_mut().zip(&tail.move_end_s) {
+        if !f.is_nan() {
+            *e = f + s0;
+        }
+    }
     let mut path = Path {
-        pieces: Vec::with_capacity(2 * live.len()),
-        nodes: Vec::with_capacity(8 * live.len()),
+        pieces: Halves { head: head.pieces, tail: std::mem::take(&mut tail.pieces) },
+        nodes: Halves { head: head.nodes, tail: std::mem::take(&mut tail.nodes) },
+        move_end_s: head.move_end_s,
+    };
+    finish_path(&mut path);
+    path
+}
+
+/// Live moves from which a run's grid is built in two halves at once.
+const PARALLEL_FROM_MOVES: usize = 16_384;
+
+/// The grid of some consecutive live moves, built on its own from arc length 0.
+struct Part<'a> {
+    /// `move_end_s` is NaN for the moves of the other parts.
+    path: Built<'a>,
+    end_s: f64,
+    /// The node whose cap still takes the join cap pending from the part before.
+    takes_pending_at: Option<usize>,
+    /// The join cap left pending at the end; `None`: the one from before passes through.
+    pending_out: Option<f64>,
+    /// A join cap for the last node of the part before (a join met before any node here).
+    back_cap: f64,
+}
+
+/// The part of the grid of the live moves `ks` (indices into `live`; `joins[k]` is the join
+/// after live move k), its vectors sized for `room` moves.
+fn build_part<'a>(
+    moves: &'a [Move],
+    live: &[usize],
+    joins: &[Join],
+    ks: std::ops::Range<usize>,
+    limits: &Limits,
+    room: usize,
+) -> Part<'a> {
+    let path = Built {
+        pieces: Vec::with_capacity(2 * room),
+        nodes: Vec::with_capacity(6 * room),
         move_end_s: vec![f64::NAN; moves.len()],
     };
+    let mut part = Part { path, end_s: 0.0, takes_pending_at: None, pending_out: None, back_cap: f64::INFINITY };
+    let path = &mut part.path;
     let mut s = 0.0;
-    // A join's cap, for the first node of the next piece.
-    let mut pending = f64::INFINITY;
-    for (k, &j) in live.iter().enumerate() {
+    // A join's cap, for the first node of the next piece; `None` while it is the one pending
+    // from the part before.
+    let mut pending: Option<f64> = None;
+    for k in ks {
+        let j = live[k];
         let mv = &moves[j];
         let feed = feed_mm_s(mv, limits);
         // What the corner blends cut off the move's start and end: (length, parameter).
@@ -322,15 +405,14 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
             c => Piece::Curve(c),
         };
         let blended = cut_before.is_some() || cut_after.is_some();
-        let first = path.nodes.len();
         if !matches!(&piece, Piece::Line(l) if l.length() <= MIN_LENGTH_MM * 1e-3) {
+            if pending.is_none() {
+                part.takes_pending_at = Some(path.nodes.len());
+            }
             // A line that runs into a blend has room to move on a single grid step.
             let steps = if blended { 1 } else { 2 };
-            s = add_piece(&mut path, piece, s, feed, limits, pending, steps);
-            pending = f64::INFINITY;
-        }
-        if k == 0 && !path.nodes.is_empty() {
-            path.nodes[first].cap = 0.0;
+            s = add_piece(path, piece, s, feed, limits, pending.unwrap_or(f64::INFINITY), steps);
+            pending = Some(f64::INFINITY);
         }
         path.move_end_s[j] = s;
         match joins.get(k) {
@@ -340,26 +422,36 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
                 let corner = Piece::Corner { c: l1.p1, t1: unit(l1.p1 - l1.p0), t2: unit(l2.p1 - l2.p0), h: *a };
                 let f = feed.min(feed_mm_s(next, limits));
                 let s0 = s;
-                s = add_piece(&mut path, corner, s, f, limits, f64::INFINITY, 2);
+                s = add_piece(path, corner, s, f, limits, f64::INFINITY, 2);
                 // The blend is symmetric: its midpoint, nearest the corner, is halfway along.
                 path.move_end_s[j] = 0.5 * (s0 + s);
             }
             Some(Join::Curved(c)) => {
                 let f = feed.min(feed_mm_s(&moves[live[k + 1]], limits));
                 let s0 = s;
-                s = add_piece(&mut path, Piece::Blend(Box::new(c.blend.clone())), s, f, limits, f64::INFINITY, 2);
+                s = add_piece(path, Piece::Blend(Box::new(c.blend.clone())), s, f, limits, f64::INFINITY, 2);
                 // The blend's nearest approach to the corner, for the move's end.
                 path.move_end_s[j] = 0.5 * (s0 + s);
             }
             Some(Join::Cap(c)) => {
-                let n = path.nodes.len();
-                if n > 0 {
-                    path.nodes[n - 1].cap = path.nodes[n - 1].cap.min(*c);
+                match path.nodes.last_mut() {
+                    Some(last) => last.cap = last.cap.min(*c),
+                    None => part.back_cap = part.back_cap.min(*c),
                 }
-                pending = *c;
+                pending = Some(*c);
             }
             _ => {}
         }
+    }
+    part.end_s = s;
+    part.pending_out = pending;
+    part
+}
+
+/// The run starts and ends at rest; a move that adds no piece ends where the one before ends.
+fn finish_path(path: &mut Path) {
+    if let Some(first) = path.nodes.first_mut() {
+        first.cap = 0.0;
     }
     if let Some(last) = path.nodes.last_mut() {
         last.cap = 0.0;
@@ -371,7 +463,83 @@ pub fn build<'a>(moves: &'a [Move], limits: &Limits, blend: bool) -> Path<'a> {
         }
         prev = *e;
     }
-    path
+}
+
+/// A grid under construction: pieces, nodes, and where each move ends (NaN until known).
+struct Built<'a> {
+    pieces: Vec<Piece<'a>>,
+    nodes: Vec<Node>,
+    move_end_s: Vec<f64>,
+}
+
+/// A sequence kept as the two vectors it was built in, indexed as one.
+pub struct Halves<T> {
+    head: Vec<T>,
+    tail: Vec<T>,
+}
+
+impl<T> Halves<T> {
+    fn one(head: Vec<T>) -> Self {
+        Halves { head, tail: Vec::new() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.head.len() + self.tail.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn get(&self, i: usize) -> Option<&T> {
+        if i < self.head.len() { self.head.get(i) } else { self.tail.get(i - self.head.len()) }
+    }
+
+    fn first_mut(&mut self) -> Option<&mut T> {
+        if self.head.is_empty() { self.tail.first_mut() } else { self.head.first_mut() }
+    }
+
+    fn last_mut(&mut self) -> Option<&mut T> {
+        if self.tail.is_empty() { self.head.last_mut() } else { self.tail.last_mut() }
+    }
+
+    /// The whole as one slice, when it was built in one piece (`build` without `split`).
+    pub fn flat(&self) -> Option<&[T]> {
+        self.tail.is_empty().then_some(&self.head[..])
+    }
+}
+
+impl<T> std::ops::Index<usize> for Halves<T> {
+    type Output = T;
+
+    #[inline]
+    fn index(&self, i: usize) -> &T {
+        let h = self.head.len();
+        if i < h { &self.head[i] } else { &self.tail[i - h] }
+    }
+}
+
+/// The nodes of a grid, however they are stored.
+pub trait Grid: std::ops::Index<usize, Output = Node> {
+    fn len(&self) -> usize;
+}
+
+impl Grid for [Node] {
+    fn len(&self) -> usize {
+        <[Node]>::len(self)
+    }
+}
+
+impl Grid for Vec<Node> {
+    fn len(&self) -> usize {
+        Vec::len(self)
+    }
+}
+
+impl Grid for Halves<Node> {
+    fn len(&self) -> usize {
+        Halves::len(self)
+    }
 }
 
 /// What a corner blend cuts off the move before it (`before_join`) or after it: the length,
@@ -389,7 +557,7 @@ fn cut_of(join: &Join, before_join: bool) -> Option<(f64, f64)> {
 /// `first_cap`, with at least `min_steps` steps on a line (two, so that a line between two
 /// stops has a node between them that may move); returns its end's arc length.
 fn add_piece<'a>(
-    path: &mut Path<'a>,
+    path: &mut Built<'a>,
     piece: Piece<'a>,
     s0: f64,
     feed: f64,
@@ -422,7 +590,7 @@ fn add_piece<'a>(
 
 #[allow(clippy::too_many_arguments)]
 fn march(
-    path: &mut Path,
+    path: &mut Built,
     piece: &Piece,
     index: u32,
     a: f64,
@@ -514,5 +682,68 @@ fn make_node(piece: &Piece, index: u32, u: f64, s: f64, feed: f64, limits: &Limi
         tan: [t.x, t.y, t.z],
         curv: [n.x, n.y, n.z],
         cap,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diag::Span;
+
+    /// Lines through `pts` at 100 mm/s.
+    fn lines(pts: &[Vec3]) -> Vec<Move> {
+        pts.windows(2)
+            .map(|w| Move {
+                curve: Curve::Line(Line { p0: w[0], p1: w[1] }),
+                feed: Feed::Rate { mm_s: 100.0 },
+                line: 1,
+                span: Span::default(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_grid_built_in_two_halves_is_the_grid_built_in_one() {
+        // Square corners (stops without tolerance, blends with), kinks of a few mrad, steps
+        // short enough for two blends to take the whole line, and a reversal.
+        let mut pts = vec![Vec3::zeros()];
+        for k in 0..23 {
+            let last = pts[pts.len() - 1];
+            let step = match k % 6 {
+                0 => Vec3::new(1.0, 0.0, 0.0),
+                1 => Vec3::new(0.0, 1.0, 0.0),
+                2 => Vec3::new(0.1, 0.0003, 0.0),
+                3 => Vec3::new(0.1, 0.0, 0.0002),
+                4 => Vec3::new(-0.5, 0.0, 0.0),
+                _ => Vec3::new(0.3, 0.2, 0.1),
+            };
+            pts.push(last + step);
+        }
+        for tol in [0.0, 0.01] {
+            let limits = Limits { corner_tolerance_mm: tol, ..crate::plan::tests::limits() };
+            for len in [9, 12, 17, 24] {
+                let moves = lines(&pts[..len]);
+                let one = build_in(&moves, &limits, true, usize::MAX);
+                let two = build_in(&moves, &limits, true, 2);
+                assert!(one.nodes.flat().is_some() && two.nodes.flat().is_none());
+                assert_eq!(one.nodes.len(), two.nodes.len());
+                assert_eq!(one.pieces.len(), two.pieces.len());
+                for i in 0..one.nodes.len() {
+                    let (a, b) = (&one.nodes[i], &two.nodes[i]);
+                    assert_eq!((a.piece, a.u, a.cap, a.tan, a.curv), (b.piece, b.u, b.cap, b.tan, b.curv), "node {i}");
+                    assert!((a.s - b.s).abs() < 1e-12, "{} {}", a.s, b.s);
+                    assert_eq!(one.pieces[a.piece as usize].point(a.u), two.pieces[b.piece as usize].point(b.u));
+                }
+                for (a, b) in one.move_end_s.iter().zip(&two.move_end_s) {
+                    assert!((a - b).abs() < 1e-12, "{a} {b}");
+                }
+                // And so are the profile and the samples, to rounding.
+                let profile = |p: &Path| crate::plan::topp::profile(&p.nodes, &limits.acc_max_mm_s2);
+                let (p1, p2) = (profile(&one), profile(&two));
+                for (a, b) in p1.v.iter().zip(&p2.v) {
+                    assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} {b}");
+                }
+            }
+        }
     }
 }

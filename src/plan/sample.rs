@@ -5,7 +5,7 @@
 //! (u, du/ds, d2u/ds2 at the grid nodes), so every sample lies on the exact curve and its
 //! place along it is right to well under a nanometre (the second differences see 4 e / T^2).
 
-use super::path::{Node, Path};
+use super::path::{Grid, Node, Path};
 use super::topp::Profile;
 use crate::AXES;
 use crate::geometry::Vec3;
@@ -93,7 +93,7 @@ pub fn sample_planned(path: &Path, prof: &Profile, period_s: f64, start: Vec3, e
 
 /// The time law of a profile on a grid of at least two nodes: each sample's grid interval and
 /// arc length at t = k * period, k = 0..steps (the end, at `steps`, excluded).
-pub(super) fn time_law(nodes: &[Node], prof: &Profile, period_s: f64) -> Vec<(usize, f64)> {
+pub(super) fn time_law<G: Grid + ?Sized>(nodes: &G, prof: &Profile, period_s: f64) -> Vec<(usize, f64)> {
     let n = nodes.len();
     // The time at each node, t_{i+1} = t_i + dt_i, summed once for the total and again (the
     // same sums, so the same values) as the samples advance, rather than kept per node.

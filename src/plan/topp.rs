@@ -7,7 +7,7 @@
 //! is bounded exactly at both ends of every interval, the end's v being v_i + 2 ds sddot, so the
 //! constraints are linear in (sddot, v_i) and each is a band sddot in [-c + d v, c + d v].
 
-use super::path::{ACC_MARGIN, Node};
+use super::path::{ACC_MARGIN, Grid, Node};
 use crate::AXES;
 
 /// The profile: v at every node (sddot on every interval follows from it, [`Profile::acc`]).
@@ -18,7 +18,7 @@ pub struct Profile {
 impl Profile {
     /// sddot on the interval from node `i` (0 on a join).
     #[inline]
-    pub fn acc(&self, nodes: &[Node], i: usize) -> f64 {
+    pub fn acc<G: Grid + ?Sized>(&self, nodes: &G, i: usize) -> f64 {
         let (n0, n1) = (&nodes[i], &nodes[i + 1]);
         if is_join(n0, n1) {
             return 0.0;
@@ -74,14 +74,14 @@ fn is_join(n0: &Node, n1: &Node) -> bool {
     n0.piece != n1.piece || n1.s <= n0.s
 }
 
-pub fn profile(nodes: &[Node], acc_max: &[f64; AXES]) -> Profile {
+pub fn profile<G: Grid + ?Sized>(nodes: &G, acc_max: &[f64; AXES]) -> Profile {
     profile_scaled(nodes, acc_max, None)
 }
 
 /// The profile with the acceleration limits of each interval scaled by the smaller of its two
 /// nodes' factors in `scale` (the jerk-limited planner lowers them where jerk needs it);
 /// `None` is [`profile`] exactly.
-pub fn profile_scaled(nodes: &[Node], acc_max: &[f64; AXES], scale: Option<&[f64]>) -> Profile {
+pub fn profile_scaled<G: Grid + ?Sized>(nodes: &G, acc_max: &[f64; AXES], scale: Option<&[f64]>) -> Profile {
     let acc: [f64; AXES] = std::array::from_fn(|a| acc_max[a] * ACC_MARGIN);
     let acc_of = |i: usize| match scale {
         None => acc,

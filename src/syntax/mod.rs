@@ -89,7 +89,7 @@ const PIECES_AT_ONCE: usize = 2;
 /// Parses a whole program. Never panics; see the module doc.
 pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
     let mut blocks = Vec::with_capacity(src.len() / 24);
-    let (end, tail, diags) = parse_each(src, &mut |b| blocks.push(b));
+    let (end, tail, diags) = parse_each(src, &mut |b| blocks.push(b.clone()));
     (Program { blocks, end, tail }, diags)
 }
 
@@ -101,7 +101,7 @@ pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
 /// words came before it (the only state a line's parse depends on, besides its line number,
 /// which is added afterwards). When the first piece has no such block the text is parsed
 /// again in one go, so the result is always the one-pass parse.
-pub fn parse_each(src: &str, each: &mut (dyn FnMut(Block) + Send)) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
+pub fn parse_each(src: &str, each: &mut (dyn FnMut(&Block) + Send)) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
     let mut merge = Merge::default();
     if src.len() < PARALLEL_FROM_BYTES {
         merge.add(Piece::parse(src, 0, src.len(), false), each);
@@ -157,12 +157,19 @@ struct Merge {
 
 impl Merge {
     /// Adds the next piece, its blocks handed to `each`; true when the program ends in it.
-    fn add(&mut self, piece: Piece, each: &mut (dyn FnMut(Block) + Send)) -> bool {
+    fn add(&mut self, piece: Piece, each: &mut (dyn FnMut(&Block) + Send)) -> bool {
         let first = self.blocks;
         self.blocks += piece.blocks.len();
-        for mut b in piece.blocks {
-            b.line = b.line.saturating_add(self.lines);
-            each(b);
+        // One block, refilled for each: no allocation per block.
+        let mut b = Block::default();
+        for f in &piece.blocks {
+            (b.span, b.line, b.deleted, b.number, b.percent) =
+                (f.span, f.line.saturating_add(self.lines), f.deleted, f.number, f.percent);
+            b.words.clear();
+            b.words.extend_from_slice(&piece.words[f.words.0..f.words.0 + f.words.1]);
+            b.comments.clear();
+            b.comments.extend_from_slice(&piece.comments[f.comments.0..f.comments.0 + f.comments.1]);
+            each(&b);
         }
         for (i, d) in piece.diags.into_iter().enumerate() {
             if piece.control == Some(i) {
@@ -199,9 +206,24 @@ impl Merge {
     }
 }
 
+/// A block of a piece, its words and comments as (start, count) in the piece's vectors.
+struct Flat {
+    span: Span,
+    line: u32,
+    deleted: bool,
+    number: Option<Word>,
+    words: (usize, usize),
+    comments: (usize, usize),
+    percent: bool,
+}
+
 /// The parse of a run of whole lines.
 struct Piece {
-    blocks: Vec<Block>,
+    /// The blocks, their words and comments in `words` and `comments` (one vector each for
+    /// the piece rather than two per block).
+    blocks: Vec<Flat>,
+    words: Vec<Word>,
+    comments: Vec<Comment>,
     diags: Vec<Diagnostic>,
     /// Index in `diags` of the control-character warning (only the file's first is kept).
     control: Option<usize>,
@@ -220,6 +242,8 @@ impl Piece {
     fn parse(src: &str, start: usize, stop: usize, after_words: bool) -> Piece {
         let mut piece = Piece {
             blocks: Vec::with_capacity((stop - start) / 24),
+            words: Vec::with_capacity((stop - start) / 8),
+            comments: Vec::new(),
             diags: Vec::new(),
             control: None,
             lines: 0,
@@ -284,19 +308,21 @@ impl Piece {
             let ends = words.iter().any(|w| w.letter == b'M' && matches!(w.code(), Some(20) | Some(300)));
             piece.seen_words |= !words.is_empty();
             let percent = info.percent;
-            piece.blocks.push(Block {
+            piece.blocks.push(Flat {
                 span,
                 line: piece.lines,
                 deleted: info.deleted,
                 number: info.number,
-                words: words.clone(),
-                comments: comments.clone(),
+                words: (piece.words.len(), words.len()),
+                comments: (piece.comments.len(), comments.len()),
                 percent,
             });
+            piece.words.extend_from_slice(&words);
+            piece.comments.extend_from_slice(&comments);
             pos = next;
             if percent {
                 // Only a `%` before any block with words opens the program.
-                if !opened_percent && !after_words && piece.blocks.iter().all(|b| b.percent || b.words.is_empty()) {
+                if !opened_percent && !after_words && piece.blocks.iter().all(|b| b.percent || b.words.1 == 0) {
                     opened_percent = true;
                 } else {
                     piece.end = Some(ProgramEnd::Percent { span });
@@ -460,7 +486,7 @@ mod tests {
     fn serial(src: &str) -> (Program, Vec<Diagnostic>) {
         let mut merge = Merge::default();
         let mut blocks = Vec::new();
-        merge.add(Piece::parse(src, 0, src.len(), false), &mut |b| blocks.push(b));
+        merge.add(Piece::parse(src, 0, src.len(), false), &mut |b| blocks.push(b.clone()));
         let (end, tail, diags) = merge.finish(src);
         (Program { blocks, end, tail }, diags)
     }
