@@ -2,6 +2,10 @@
 //! LinuxCNC's own interpreter tests (bad programs and expected motion), the samples with
 //! their inline expectations, and random inputs (proptest).
 
+#[path = "shared/corpus.rs"]
+mod shared_corpus;
+use shared_corpus::{corpus, files};
+
 use std::path::{Path, PathBuf};
 
 use gcode_reshape::diag::{Diagnostic, LineIndex, Severity, has_errors};
@@ -11,29 +15,6 @@ use gcode_reshape::pipeline::front_end;
 use proptest::prelude::*;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn corpus() -> Option<PathBuf> {
-    let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"));
-    if p.is_dir() {
-        Some(p)
-    } else {
-        println!("note: {} is absent; corpus tests skipped", p.display());
-        None
-    }
-}
-
-fn files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
-    let mut entries: Vec<_> = entries.flatten().map(|e| e.path()).collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            files(&p, out);
-        } else {
-            out.push(p);
-        }
-    }
-}
 
 fn run(src: &str) -> (Toolpath, Vec<Diagnostic>) {
     front_end(src, &Options::default())

@@ -7,6 +7,8 @@
 mod butterfly;
 #[path = "planner/common.rs"]
 mod common;
+#[path = "shared/corpus.rs"]
+mod shared_corpus;
 
 use butterfly::paper_limits;
 
@@ -296,6 +298,60 @@ fn corners_with_arcs_and_splines_are_blended_within_tolerance() {
     }
     let (t_stop, t_blend) = (stop.points.len() as f64 * 1e-3, t.points.len() as f64 * 1e-3);
     assert!(t_blend < t_stop - 0.02, "blended {t_blend} s against {t_stop} s with stops");
+}
+
+/// Every program of the shared corpus that the front end accepts is planned within every
+/// limit, with exact stops (paper-test1, near-tangent joins blended within 0.01 um) and with
+/// blended corners (cam-3axis, 0.01 mm): real CAM output, arcs and splines between lines.
+#[test]
+fn every_corpus_program_is_planned_within_the_limits() {
+    use gcode_reshape::interp::{Item, Options};
+    use gcode_reshape::machine;
+    use gcode_reshape::pipeline::front_end;
+    use rayon::prelude::*;
+    let Some(dir) = shared_corpus::corpus() else { return };
+    let mut paths = Vec::new();
+    shared_corpus::files(&dir, &mut paths);
+    let programs: Vec<(String, String)> =
+        paths.iter().filter_map(|p| Some((p.display().to_string(), std::fs::read_to_string(p).ok()?))).collect();
+    for name in ["paper-test1", "cam-3axis"] {
+        let src = std::fs::read_to_string(format!("{}/machines/{name}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let l = machine::load(&src).unwrap().limits();
+        let results: Vec<(usize, Vec<String>)> = programs
+            .par_iter()
+            .map(|(path, src)| {
+                let (toolpath, diags) = front_end(src, &Options::default());
+                if gcode_reshape::diag::has_errors(&diags) {
+                    return (0, Vec::new());
+                }
+                let mut bad = Vec::new();
+                for item in &toolpath.items {
+                    let Item::Section(s) = item else { continue };
+                    // Timed (G93) blocks keep their durations, whatever they ask of the axes.
+                    if s.moves.iter().any(|m| matches!(m.feed, Feed::InverseTime { .. })) {
+                        continue;
+                    }
+                    match plan_section(s, &l) {
+                        Err(e) => bad.push(format!("{path}: {}", e.message)),
+                        Ok(t) => {
+                            let (acc, speed, vel) = limit_ratios(&t, &l, l.feed_max_mm_s);
+                            if acc > 1.01 || speed > 1.01 || vel > 1.01 {
+                                bad.push(format!(
+                                    "{path} (line {}): acc {acc:.4} speed {speed:.4} vel {vel:.4}",
+                                    s.moves[0].line
+                                ));
+                            }
+                        }
+                    }
+                }
+                (1, bad)
+            })
+            .collect();
+        let planned: usize = results.iter().map(|r| r.0).sum();
+        let bad: Vec<&String> = results.iter().flat_map(|r| &r.1).collect();
+        assert!(bad.is_empty(), "{name}: {bad:#?}");
+        assert!(planned >= 60, "{name}: only {planned} corpus programs accepted");
+    }
 }
 
 #[test]

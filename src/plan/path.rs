@@ -31,6 +31,8 @@ const JUMP_SHARE: f64 = 0.004;
 pub const ACC_MARGIN: f64 = 0.995;
 /// Largest tangent turn between grid nodes on a curve, rad.
 const TURN_PER_NODE: f64 = 0.1;
+/// Least grid steps on a blend between curves.
+const BLEND_STEPS: f64 = 16.0;
 /// Grid steps per period of travel at the speed the curve allows.
 const NODES_PER_PERIOD: f64 = 2.0;
 
@@ -581,6 +583,12 @@ fn add_piece<'a>(
         }
         s0 + len
     } else {
+        // A blend between curves turns its curvature from one side's to the other's within
+        // a short length: a finer grid there (the limits hold at the nodes).
+        let h_max = match &piece {
+            Piece::Blend(b) => h_max.min(b.length() / BLEND_STEPS),
+            _ => h_max,
+        };
         march(path, &piece, index, a, b, s0, feed, h_max, limits)
     };
     path.nodes[first].cap = path.nodes[first].cap.min(first_cap);

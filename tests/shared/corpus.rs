@@ -1,0 +1,28 @@
+//! The shared corpus of real G-code programs (../shared/corpus), for the tests that read it.
+
+use std::path::{Path, PathBuf};
+
+/// The corpus folder, or `None` (with a printed note) where ../shared is absent.
+pub fn corpus() -> Option<PathBuf> {
+    let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"));
+    if p.is_dir() {
+        Some(p)
+    } else {
+        println!("note: {} is absent; corpus tests skipped", p.display());
+        None
+    }
+}
+
+/// Every file under `dir`, recursively, in sorted order.
+pub fn files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let mut entries: Vec<_> = entries.flatten().map(|e| e.path()).collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            files(&p, out);
+        } else {
+            out.push(p);
+        }
+    }
+}
