@@ -1,7 +1,8 @@
-//! The path of one run of feed moves as pieces (the programmed curves, lines shortened by
-//! corner blends, and the blends) and its arc-length grid: at each node the unit tangent and
-//! curvature vector (the path's first and second derivatives in arc length), the curve
-//! parameter and du/ds for the s -> u map, and the static cap on the squared path speed.
+//! The path of one run of feed moves as pieces (the programmed curves, lines and curves cut
+//! back by corner blends, and the blends) and its arc-length grid: at each node the unit
+//! tangent and curvature vector (the path's first and second derivatives in arc length), the
+//! curve parameter and du/ds for the s -> u map, and the static cap on the squared path speed.
+//! A long run's grid is built in two halves at once and kept as the two vectors (`Halves`).
 
 use super::Limits;
 use crate::AXES;
