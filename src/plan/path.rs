@@ -202,14 +202,15 @@ fn classify(prev: &Move, next: &Move, limits: &Limits) -> Join {
     Join::Cap(cap * cap)
 }
 
-/// The parameter of `c` at arc length `d` from its start (`from_end`: from its end), for `d`
-/// within the curve's length: Newton's method on the length, kept inside a bisection bracket.
-fn param_at_distance(c: &Curve, d: f64, from_end: bool) -> f64 {
+/// The parameter of `c` (of arc length `len`) at arc length `d` from its start (`from_end`:
+/// from its end), for `d` within `len`: Newton's method on the length, kept inside a
+/// bisection bracket.
+fn param_at_distance(c: &Curve, len: f64, d: f64, from_end: bool) -> f64 {
     let (a, b) = c.domain();
     let tol = 1e-12 * (1.0 + d);
     let (mut lo, mut hi) = (a, b);
-    let mut u =
-        if from_end { b - (b - a) * d / c.length().max(1e-300) } else { a + (b - a) * d / c.length().max(1e-300) };
+    let len = len.max(1e-300);
+    let mut u = if from_end { b - (b - a) * d / len } else { a + (b - a) * d / len };
     for _ in 0..60 {
         u = u.clamp(lo, hi);
         let len = if from_end { c.length_between(u, b, 1e-3 * tol) } else { c.length_between(a, u, 1e-3 * tol) };
@@ -249,8 +250,8 @@ fn curved_blend(prev: &Curve, next: &Curve, t1: Vec3, t2: Vec3, tol: f64) -> Opt
         d = d.min(0.25 / kappa);
     }
     let attempt = |d: f64| {
-        let u_prev = param_at_distance(prev, d, true);
-        let u_next = param_at_distance(next, d, false);
+        let u_prev = param_at_distance(prev, l1, d, true);
+        let u_next = param_at_distance(next, l2, d, false);
         let (dp, dn) = (prev.derivs(u_prev), next.derivs(u_next));
         let ((ta, ka), (tb, kb)) = (dp.arc_length_derivs(), dn.arc_length_derivs());
         let scale = 2.0 * d;
