@@ -97,6 +97,19 @@ pub fn render_all(file: &str, src: &str, diags: &[Diagnostic]) -> String {
     diags.iter().map(|d| render(file, src, &index, d)).collect()
 }
 
+/// Each diagnostic as `LINE:COL: MESSAGE`, for the tests of the validators.
+#[cfg(test)]
+pub(crate) fn line_col_messages(src: &str, diags: &[Diagnostic]) -> Vec<String> {
+    let index = LineIndex::new(src);
+    diags
+        .iter()
+        .map(|d| {
+            let (l, c) = index.line_col(src, d.span.start);
+            format!("{l}:{c}: {}", d.message)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! Profiles good and bad: each rejection at its key's line and column.
 
 use super::*;
-use crate::diag::LineIndex;
+use crate::diag::line_col_messages;
 
 /// The Test 1 profile without trained friction, fixed here so that line numbers stay put.
 const GOOD: &str = r#"# The seed paper's Test 1 machine (Guo, Zhang, Gao, Tables 1 and 2): J 0.003, B 0.006.
@@ -74,17 +74,7 @@ encoder_mm = 0.0001
 
 /// Loads `src` and expects its errors rendered "LINE:COL: MESSAGE", in order.
 fn check(src: &str, expected: &[&str]) {
-    let index = LineIndex::new(src);
-    let got: Vec<String> = match load(src) {
-        Ok(_) => Vec::new(),
-        Err(d) => d
-            .iter()
-            .map(|d| {
-                let (l, c) = index.line_col(src, d.span.start);
-                format!("{l}:{c}: {}", d.message)
-            })
-            .collect(),
-    };
+    let got = load(src).err().map_or_else(Vec::new, |d| line_col_messages(src, &d));
     assert_eq!(got, expected);
 }
 

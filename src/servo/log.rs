@@ -307,21 +307,11 @@ pub fn parse(src: &str) -> Result<SensorLog, Vec<Diagnostic>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::diag::LineIndex;
+    use crate::diag::line_col_messages;
 
     /// Parses `src` and expects errors rendered as "LINE:COL: MESSAGE", one per error.
     fn check(src: &str, expected: &[&str]) {
-        let index = LineIndex::new(src);
-        let got: Vec<String> = match parse(src) {
-            Ok(_) => Vec::new(),
-            Err(d) => d
-                .iter()
-                .map(|d| {
-                    let (l, c) = index.line_col(src, d.span.start);
-                    format!("{l}:{c}: {}", d.message)
-                })
-                .collect(),
-        };
+        let got = parse(src).err().map_or_else(Vec::new, |d| line_col_messages(src, &d));
         assert_eq!(got, expected, "for\n{src}");
     }
 
