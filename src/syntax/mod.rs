@@ -102,10 +102,14 @@ pub fn parse(src: &str) -> (Program, Vec<Diagnostic>) {
 /// which is added afterwards). When the first piece has no such block the text is parsed
 /// again in one go, so the result is always the one-pass parse.
 pub fn parse_each(src: &str, each: &mut (dyn FnMut(&Block) + Send)) -> (Option<ProgramEnd>, Span, Vec<Diagnostic>) {
-    let mut merge = Merge::default();
-    if src.len() < PARALLEL_FROM_BYTES {
+    // The whole text as one piece.
+    let one_pass = |each: &mut (dyn FnMut(&Block) + Send)| {
+        let mut merge = Merge::default();
         merge.add(Piece::parse(src, 0, src.len(), false), each);
-        return merge.finish(src);
+        merge.finish(src)
+    };
+    if src.len() < PARALLEL_FROM_BYTES {
+        return one_pass(each);
     }
     let mut cuts = vec![0];
     while let Some(&last) = cuts.last() {
@@ -126,9 +130,9 @@ pub fn parse_each(src: &str, each: &mut (dyn FnMut(&Block) + Send)) -> (Option<P
     };
     let mut current = parse_group(0);
     if !current[0].seen_words && current[0].end.is_none() {
-        merge.add(Piece::parse(src, 0, src.len(), false), each);
-        return merge.finish(src);
+        return one_pass(each);
     }
+    let mut merge = Merge::default();
     // Each group's blocks are handed over while the next group is parsed.
     for g in 0..groups.len() {
         let (ended, next) = rayon::join(
