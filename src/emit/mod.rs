@@ -1,5 +1,8 @@
 //! The dense writer (SPEC.md "The dense output"): passthrough blocks verbatim and in order,
 //! each motion section as `G93`, one `G1` per period, then `G94` and the feed in force.
+//! Inside a section stand only its dense blocks, comments and motion-synchronised outputs
+//! (M62-M65, M67/M68) on their own lines, and S words on the dense block that starts at their
+//! instant (SPEC.md "Clean dense sections"; the interpreter places everything else outside).
 //!
 //! Every block of a section writes every axis the section moves, at the profile's decimals,
 //! with `F` = 60000 / period_ms (G93 needs F on every block). Increments (G91) are differences
@@ -9,13 +12,13 @@
 
 mod number;
 
-use crate::interp::{Item, Pass, Section, Toolpath};
+use crate::interp::{Inline, Item, Pass, Section, Toolpath};
 use crate::{AXES, AXIS_NAMES};
 
 pub use number::{push_fixed, push_shortest};
 
 /// The samples to write for one section: the command (possibly longer than the trajectory,
-/// with a tail at rest) and where each move ends in it (for the inline passthrough blocks).
+/// with a tail at rest) and where each move ends in it (for the inline blocks).
 #[derive(Clone, Copy, Debug)]
 pub struct Dense<'a> {
     pub command: &'a [[f64; AXES]],
@@ -92,15 +95,30 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
             }
         }
     }
-    let mut inline = s.inline.iter().peekable();
-    let mut flush_inline = |out: &mut String, k: usize| {
-        while let Some(p) = inline.next_if(|p| dense.move_end_sample.get(p.after_move).is_none_or(|&e| e <= k)) {
+    // The sample at which `n` moves are done (0: the section's start).
+    let done_at = |n: usize| if n == 0 { 0 } else { dense.move_end_sample.get(n - 1).copied().unwrap_or(0) };
+    let mut lines = s.inline.iter().filter(|p| p.kind == Inline::Line).peekable();
+    let mut flush_lines = |out: &mut String, k: usize| {
+        while let Some(p) = lines.next_if(|p| done_at(p.after_moves) <= k) {
             out.push_str(&p.pass.text);
             out.push('\n');
         }
     };
+    // S words ride on the dense block that starts at their instant; the last one of a block wins.
+    let mut spindle = s.inline.iter().filter(|p| p.kind == Inline::Spindle).peekable();
+    let mut spindle_at = |k: usize| {
+        let mut word = None;
+        while let Some(p) = spindle.next_if(|p| done_at(p.after_moves) < k) {
+            word = Some(p.pass.text.as_str());
+        }
+        word
+    };
     if cmd.len() < 2 || !moved.iter().any(|&m| m) {
-        flush_inline(out, usize::MAX);
+        flush_lines(out, usize::MAX);
+        if let Some(w) = spindle_at(usize::MAX) {
+            out.push_str(w);
+            out.push('\n');
+        }
         return;
     }
     let mut feed = String::new();
@@ -114,7 +132,7 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let start = [s.start.x, s.start.y, s.start.z];
     let mut prev: [f64; AXES] = std::array::from_fn(|a| units(start[a]));
     out.push_str("G93\n");
-    flush_inline(out, 0);
+    flush_lines(out, 0);
     for (k, p) in cmd.iter().enumerate().skip(1) {
         out.push_str("G1");
         for a in 0..AXES {
@@ -130,10 +148,14 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
         }
         out.push_str(" F");
         out.push_str(&feed);
+        if let Some(w) = spindle_at(k) {
+            out.push(' ');
+            out.push_str(w);
+        }
         out.push('\n');
-        flush_inline(out, k);
+        flush_lines(out, k);
     }
-    flush_inline(out, usize::MAX);
+    flush_lines(out, usize::MAX);
     if !s.output.inverse_time {
         out.push_str("G94\n");
         if let Some(f) = s.output.feed {
@@ -141,6 +163,11 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
             push_shortest(out, f);
             out.push('\n');
         }
+    }
+    // An S word whose instant the motion never reached (its move took no period) stands after it.
+    if let Some(w) = spindle_at(usize::MAX) {
+        out.push_str(w);
+        out.push('\n');
     }
 }
 
@@ -158,7 +185,7 @@ mod tests {
         let s = Section {
             start: Vec3::new(cmd[0][0], cmd[0][1], cmd[0][2]),
             moves: Vec::new(),
-            inline: vec![InlinePass { after_move: 0, pass: pass("(after move 0)") }],
+            inline: vec![InlinePass { after_moves: 1, pass: pass("(after move 0)"), kind: Inline::Line }],
             output,
         };
         let tp = Toolpath { items: vec![Item::Pass(pass("G0 X0")), Item::Section(s), Item::Pass(pass("M30"))] };

@@ -45,8 +45,10 @@ pub struct Section {
     /// Where the machine stands when the section starts (mm, absolute).
     pub start: Vec3,
     pub moves: Vec<Move>,
-    /// Blocks inside the section that do not stop the machine (comments, F or S alone):
-    /// written when the motion reaches the end of move `after_move`.
+    /// What of the blocks inside the section may stand among its dense blocks (SPEC.md "Clean
+    /// dense sections"): comments and motion-synchronised outputs on their own lines, S words
+    /// on the dense block at their instant. Everything else of those blocks is written before
+    /// or after the section.
     pub inline: Vec<InlinePass>,
     /// How the dense blocks of this section must be written to fit the program around them.
     pub output: OutputMode,
@@ -71,8 +73,20 @@ pub enum Feed {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct InlinePass {
-    pub after_move: usize,
+    /// Its instant: once this many moves of the section are done (0: the section's start).
+    pub after_moves: usize,
     pub pass: Pass,
+    pub kind: Inline,
+}
+
+/// How an inline block is written inside a section.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Inline {
+    /// Its text on a line of its own (a comment, an M62-M65 or M67/M68 output), before the
+    /// dense block that starts at its instant.
+    Line,
+    /// An S word (the text, `S1000`), written on the dense block that starts at its instant.
+    Spindle,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -148,7 +162,7 @@ mod tests {
                         end.y,
                         end.z,
                         s.moves.len(),
-                        s.inline.iter().map(|i| (i.after_move, i.pass.text.as_str())).collect::<Vec<_>>(),
+                        s.inline.iter().map(|i| (i.after_moves, i.pass.text.as_str())).collect::<Vec<_>>(),
                         s.output.inch,
                         s.output.incremental,
                         s.output.inverse_time,
@@ -165,7 +179,20 @@ mod tests {
     fn sections_and_passes() {
         check(
             "G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600 (cut)\n(mid)\nF300\nY10\nM8\nG1 X0 M30\n%\n",
-            "P1 G21 G90\nP2 G0 X0 Y0 Z0\nS (0,0,0) -> (10,10,0) moves=2 inline=[(0, \"(cut)\"), (0, \"(mid)\"), (0, \"F300\")] inch=false inc=false g93=false f=Some(300.0)\nP7 M8\nS (10,10,0) -> (0,10,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(300.0)\nP8 M30\nP9 %",
+            "P1 G21 G90\nP2 G0 X0 Y0 Z0\nS (0,0,0) -> (10,10,0) moves=2 inline=[(1, \"(cut)\"), (1, \"(mid)\")] inch=false inc=false g93=false f=Some(300.0)\nP7 M8\nS (10,10,0) -> (0,10,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(300.0)\nP8 M30\nP9 %",
+        );
+    }
+
+    #[test]
+    fn only_comments_outputs_and_spindle_words_stay_inside_a_section() {
+        // SPEC.md "Clean dense sections": a plane code that changes nothing goes after the
+        // section (with its N), the words of a zero-length move, an N alone and an F nowhere (the
+        // feed in force is restored after the section); S rides on the motion at its instant,
+        // M62 stays at its instant, M3 ends the section. After the last move, blocks pass as
+        // they stand.
+        check(
+            "G17 G0 X0 Y0\nN10 G1 X1 F600 S100 (a)\nN20\nG1 X1\nN30 G17 S200\nF300\nX2 (b)\nM62 P1\nG1 X3 F400 (c)\nM3 S300\nX4\nG1 X4 F500\nM30\n",
+            "P1 G17 G0 X0 Y0\nS (0,0,0) -> (3,0,0) moves=3 inline=[(0, \"S100\"), (1, \"(a)\"), (1, \"S200\"), (2, \"(b)\"), (2, \"M62 P1\"), (3, \"(c)\")] inch=false inc=false g93=false f=Some(400.0)\nP5 N30 G17\nP10 M3 S300\nS (3,0,0) -> (4,0,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(400.0)\nP12 G1 X4 F500\nP13 M30",
         );
     }
 

@@ -3,7 +3,7 @@
 
 use super::arc::{ArcInput, Centre, RADIUS_TOLERANCE_MM, make_arc};
 use super::spline::{Dialect, NurbsBlock, bezier};
-use super::{Feed, InlinePass, Item, Move, Options, OutputMode, Pass, Section, Toolpath};
+use super::{Feed, Inline, InlinePass, Item, Move, Options, OutputMode, Pass, Section, Toolpath};
 use crate::diag::{Diagnostic, Span};
 use crate::geometry::{Curve, Line, Plane, Vec3};
 use crate::syntax::codes::{self, GGroup};
@@ -112,7 +112,10 @@ pub struct Interp<'a> {
     modal: [Option<u32>; GROUPS],
     section: Option<Section>,
     /// Blocks that do not stop the machine, read since the last move of the open section.
-    pending: Vec<Pass>,
+    pending: Vec<Pending>,
+    /// What of the blocks inside the open section is written after it (SPEC.md "Clean dense
+    /// sections": modal words without an effect there, kept in order).
+    deferred: Vec<Pass>,
     nurbs: Option<NurbsBlock>,
     /// The P Q offsets of the previous block when it was a G5 (for a G5 without I J).
     last_g5_pq: Option<[f64; 2]>,
@@ -159,6 +162,7 @@ impl<'a> Interp<'a> {
             modal,
             section: None,
             pending: Vec::new(),
+            deferred: Vec::new(),
             nurbs: None,
             last_g5_pq: None,
         }
@@ -214,8 +218,11 @@ impl<'a> Interp<'a> {
         if let Some(s) = self.section.take() {
             self.items.push(Item::Section(s));
         }
-        for p in self.pending.drain(..) {
+        for p in self.deferred.drain(..) {
             self.items.push(Item::Pass(p));
+        }
+        for p in self.pending.drain(..) {
+            self.items.push(Item::Pass(p.pass));
         }
     }
 
@@ -224,9 +231,40 @@ impl<'a> Interp<'a> {
         self.items.push(Item::Pass(Pass { text: text.to_string(), line }));
     }
 
-    fn non_stop(&mut self, line: u32, text: &str) {
-        let pass = Pass { text: text.to_string(), line };
-        if self.section.is_some() { self.pending.push(pass) } else { self.items.push(Item::Pass(pass)) }
+    /// A block that does not stop the machine: `verbatim` is its text as a passthrough block
+    /// (without the `cut` words its motion consumed, where a NURBS took them). Inside a section
+    /// it waits for the next move, which takes what may stand inside; at the section's end it
+    /// passes through as it stands.
+    fn non_stop(&mut self, b: &Block, verbatim: String, cut: &[Span]) {
+        let pass = Pass { text: verbatim, line: b.line };
+        if self.section.is_some() {
+            let inside = Inside::of(b, self.text(b.span), cut);
+            self.pending.push(Pending { pass, inside });
+        } else {
+            self.items.push(Item::Pass(pass));
+        }
+    }
+
+    /// Places the parts of a block that falls inside the open section: `instant` is the number
+    /// of moves done when it takes effect, `comment_at` where its comments go.
+    fn place(&mut self, inside: Inside, instant: usize, comment_at: usize, line: u32) {
+        let Some(s) = &mut self.section else { return };
+        let mut push =
+            |after_moves, text, kind| s.inline.push(InlinePass { after_moves, pass: Pass { text, line }, kind });
+        if let Some(o) = inside.output {
+            push(instant, o, Inline::Line);
+        }
+        if let Some(v) = inside.spindle {
+            push(instant, v, Inline::Spindle);
+        }
+        if let Some(c) = inside.comment {
+            push(comment_at, c, Inline::Line);
+        }
+        if let Some(r) = inside.rest {
+            let pass = Pass { text: r, line };
+            // The words of the move that opens the section go before it, the others after it.
+            if instant == 0 { self.items.push(Item::Pass(pass)) } else { self.deferred.push(pass) }
+        }
     }
 
     pub fn block(&mut self, b: &Block) {
@@ -240,7 +278,7 @@ impl<'a> Interp<'a> {
             return;
         }
         if b.words.is_empty() {
-            self.non_stop(b.line, text);
+            self.non_stop(b, text.to_string(), &[]);
             return;
         }
         if b.words.iter().all(|w| w.letter == b'O') {
@@ -266,37 +304,44 @@ impl<'a> Interp<'a> {
             } else if e.stop || e.stop_after {
                 self.stop_pass(b.line, &rest);
             } else {
-                self.non_stop(b.line, &rest);
+                let spans = e.motion_spans.sorted();
+                self.non_stop(b, rest, spans);
             }
             return;
         }
+        let spans = e.motion_spans.sorted();
         let Some(mv) = e.mv.take() else {
             if e.stop || e.stop_after {
                 self.stop_pass(b.line, text);
             } else {
-                self.non_stop(b.line, text);
+                // A zero-length move passes its words (SPEC.md: dropped where they have no
+                // effect) and, where a section goes on after it, nothing of its motion.
+                self.non_stop(b, text.to_string(), spans);
             }
             return;
         };
-        let spans = e.motion_spans.sorted();
-        let rest = (!blank_outside(text, b.span.start, spans))
-            .then(|| Pass { text: remainder(text, b.span.start, spans), line: b.line });
-        if e.stop {
-            self.close_section();
-            if let Some(p) = rest.clone() {
-                self.items.push(Item::Pass(p));
+        let rest = !blank_outside(text, b.span.start, spans);
+        let remainder_pass = || Pass { text: remainder(text, b.span.start, spans), line: b.line };
+        if e.stop || e.stop_after {
+            if e.stop {
+                self.close_section();
+                if rest {
+                    self.items.push(Item::Pass(remainder_pass()));
+                }
             }
-        }
-        self.push_move(mv);
-        if let (false, Some(p)) = (e.stop, rest) {
+            self.push_move(mv);
             if e.stop_after {
                 self.close_section();
-                self.items.push(Item::Pass(p));
-            } else if let Some(s) = &mut self.section {
-                s.inline.push(InlinePass { after_move: s.moves.len() - 1, pass: p });
+                if rest && !e.stop {
+                    self.items.push(Item::Pass(remainder_pass()));
+                }
             }
-        } else if e.stop_after {
-            self.close_section();
+            return;
+        }
+        self.push_move(mv);
+        if rest {
+            let n = self.section.as_ref().map_or(1, |s| s.moves.len());
+            self.place(Inside::of(b, text, spans), n - 1, n, b.line);
         }
     }
 
@@ -317,10 +362,13 @@ impl<'a> Interp<'a> {
             });
         }
         let feed = self.feed_in_units();
-        let Some(s) = &mut self.section else { return };
-        for p in self.pending.drain(..) {
-            s.inline.push(InlinePass { after_move: s.moves.len().saturating_sub(1), pass: p });
+        let done = self.section.as_ref().map_or(0, |s| s.moves.len());
+        let mut pending = std::mem::take(&mut self.pending);
+        for p in pending.drain(..) {
+            self.place(p.inside, done, done, p.pass.line);
         }
+        self.pending = pending;
+        let Some(s) = &mut self.section else { return };
         s.output.feed = feed;
         s.moves.push(m);
         self.pos = [end.x, end.y, end.z];
@@ -530,7 +578,7 @@ impl<'a> Interp<'a> {
         for (code, word) in w.ms() {
             if matches!(code, 0 | 1 | 2 | 30 | 60) {
                 e.stop_after = true;
-            } else {
+            } else if !synced_output(code) {
                 e.stop = true;
             }
             if code == 99 {
@@ -902,7 +950,7 @@ impl<'a> Interp<'a> {
         let spans: Vec<Span> = b.words.iter().map(|w| w.span).collect();
         let rest = remainder(text, b.span.start, &spans);
         if !rest.trim().is_empty() {
-            self.non_stop(b.line, &rest);
+            self.non_stop(b, rest, &spans);
         }
     }
 
@@ -930,6 +978,89 @@ impl<'a> Interp<'a> {
             e.motion_spans.push(w);
         }
         self.emit(b, text, &mut e);
+    }
+}
+
+/// LinuxCNC's motion-synchronised outputs (M62-M65 digital, M67/M68 analog): they take effect
+/// with the next motion and do not stop the machine.
+fn synced_output(m: u32) -> bool {
+    matches!(m, 62..=65 | 67 | 68)
+}
+
+/// A block read inside the open section, waiting for the next move.
+struct Pending {
+    /// Its text as a passthrough block, should the section end first.
+    pass: Pass,
+    inside: Inside,
+}
+
+/// The parts of a block inside a section (SPEC.md "Clean dense sections").
+#[derive(Default)]
+struct Inside {
+    /// Its comments, on a line of their own.
+    comment: Option<String>,
+    /// Its S word, to ride on the dense block at its instant.
+    spindle: Option<String>,
+    /// Its motion-synchronised output, on a line of its own (`M62 P1`, `M67 E0 Q50`).
+    output: Option<String>,
+    /// Its other words (with its N number), written before or after the section. F is left
+    /// out: the feed in force is restored after the section.
+    rest: Option<String>,
+}
+
+impl Inside {
+    /// The parts of block `b` (text `text`) whose `cut` words its motion consumed.
+    fn of(b: &Block, text: &str, cut: &[Span]) -> Inside {
+        let base = b.span.start;
+        let word_text = |s: Span| text.get(s.start - base..s.end - base).unwrap_or("");
+        let mut inside = Inside::default();
+        if !b.comments.is_empty() {
+            let words: Vec<Span> = b.words.iter().map(|w| w.span).chain(b.number.map(|n| n.span)).collect();
+            let c = remainder(text, base, &words);
+            let c = c.trim_start_matches(['/', ' ', '\t']);
+            if !c.is_empty() {
+                inside.comment = Some(c.to_string());
+            }
+        }
+        let value = |l: u8| b.words.iter().find(|w| w.letter == l).map(|w| w.value);
+        let number = |letter: char, v: f64| {
+            let mut t = String::from(letter);
+            crate::emit::push_shortest(&mut t, v);
+            t
+        };
+        let output = b.words.iter().find_map(|w| {
+            let m = (w.letter == b'M').then(|| w.code().unwrap_or(0) / 10).filter(|&m| synced_output(m))?;
+            let mut t = format!("M{m}");
+            let args: &[u8] = if m >= 67 { b"EQ" } else { b"P" };
+            for &l in args {
+                if let Some(v) = value(l) {
+                    t.push(' ');
+                    t.push_str(&number(l as char, v));
+                }
+            }
+            Some(t)
+        });
+        let output_words: &[u8] = if output.is_some() { b"MPEQ" } else { b"" };
+        inside.output = output;
+        inside.spindle =
+            b.words.iter().find(|w| w.letter == b'S' && !cut.contains(&w.span)).map(|w| number('S', w.value));
+        let mut rest = String::new();
+        for w in &b.words {
+            if cut.contains(&w.span) || matches!(w.letter, b'S' | b'F') || output_words.contains(&w.letter) {
+                continue;
+            }
+            if rest.is_empty() {
+                if let Some(n) = b.number {
+                    rest.push_str(word_text(n.span));
+                    rest.push(' ');
+                }
+            } else {
+                rest.push(' ');
+            }
+            rest.push_str(word_text(w.span));
+        }
+        inside.rest = (!rest.is_empty()).then_some(rest);
+        inside
     }
 }
 

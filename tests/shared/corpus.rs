@@ -2,12 +2,18 @@
 
 use std::path::{Path, PathBuf};
 
-/// The corpus folder, or `None` (with a printed note) where ../shared is absent.
+/// The corpus folder, or `None` (with a printed note) where ../shared is absent. In CI
+/// (`CI=true`) its absence is a failure: a green run must have read the corpus.
 pub fn corpus() -> Option<PathBuf> {
     let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"));
     if p.is_dir() {
         Some(p)
     } else {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "{} is absent, and CI=true: the corpus tests must run in CI",
+            p.display()
+        );
         println!("note: {} is absent; corpus tests skipped", p.display());
         None
     }
