@@ -364,3 +364,17 @@ fn dense_lines() {
     }
     assert_eq!(code_of("G1 X1 (a (b)) F2 ; c"), "G1 X1  F2");
 }
+
+#[test]
+fn a_block_inside_a_section_is_found() {
+    let (toolpath, _) = front_end("G0 X0 Y0\nG1 X1 F600\nM30\n", &Options::default());
+    let Some(Item::Section(s)) = toolpath.items.iter().find(|i| matches!(i, Item::Section(_))) else { panic!() };
+    let clean = "G0 X0 Y0\nG93\nG1 X0.5000 F60000\n(c)\nM62 P1\nG1 X1.0000 F60000 S100\nG94\nF600\nM30\n";
+    assert_eq!(check_clean(clean, &[(s, 2)]), Ok(()));
+    for dirty in ["G1 X1 Y0", "F300", "N10", "G17", "S100"] {
+        assert!(check_clean(&clean.replace("(c)", dirty), &[(s, 2)]).is_err(), "{dirty}");
+    }
+    // After the last dense block and before G94, too; and a section cut short.
+    assert!(check_clean(&clean.replace("G94", "F300\nG94"), &[(s, 2)]).is_err());
+    assert!(check_clean(clean, &[(s, 3)]).is_err());
+}

@@ -339,3 +339,34 @@ fn nasty_programs_never_panic_hang_or_go_non_finite() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n----\n"));
 }
+
+/// Programs whose size alone would decide whether the machine survives them (a feed of 1e-5,
+/// a coordinate of 1e9, a million-turn helix): refused before planning, at once, with a
+/// located error naming the bound, by `post` and `simulate` alike.
+#[test]
+fn oversized_jobs_are_refused_before_planning() {
+    let profile = profile();
+    for (src, line) in [
+        ("G21 G90 G94\nG0 X0\nG1 X100 F0.00001\nM30\n", 3),
+        ("G21 G90 G94\nG0 X0 Y0\nG1 X10 F600\nG1 X1000000000 F600\nM30\n", 4),
+        ("G21 G90\nG0 X0 Y0\nG2 X0 Y0 I10 P999999 F9000\nM30\n", 3),
+        ("G21 G90\nG0 X0 Y0\nG93 G1 X1 F0.0001\nM30\n", 3),
+    ] {
+        let text = src.to_string();
+        let (p, s) = (profile.clone(), text.clone());
+        let posted =
+            run_bounded(Duration::from_secs(10), move || post(&s, &p, &PostOptions::default(), &mut |_, _| {}))
+                .unwrap_or_else(|| panic!("post took over 10 s on\n{src}"));
+        let (p, s) = (profile.clone(), text.clone());
+        let simulated =
+            run_bounded(Duration::from_secs(10), move || simulate(&s, &p, &SimulateOptions::default(), &mut |_, _| {}))
+                .unwrap_or_else(|| panic!("simulate took over 10 s on\n{src}"));
+        for diags in [posted.err(), simulated.err()] {
+            let diags = diags.unwrap_or_else(|| panic!("accepted:\n{src}"));
+            let e = diags.iter().find(|d| d.is_error()).expect("an error");
+            let at = src[..e.span.start].matches('\n').count() + 1;
+            assert_eq!(at, line, "{}: {src}", e.message);
+            assert!(e.message.contains("beyond the profile's job_motion_max_s"), "{}", e.message);
+        }
+    }
+}

@@ -29,6 +29,27 @@ pub struct Profile {
     pub decimals: u32,
     /// Indexed by axis (0 = x, 1 = y, 2 = z); `None` where the profile has no such axis.
     pub axes: [Option<AxisProfile>; AXES],
+    /// How large a job may be (keys `job_motion_max_s`, `job_samples_max`, `job_output_max_mb`).
+    pub job: JobBounds,
+}
+
+/// The bounds on one job's size: beyond them a job is refused before it is planned, so that
+/// no program (a feed of 0.00001, a coordinate of 1e9) makes it run for hours or exhaust memory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JobBounds {
+    /// Motion time of the whole job, s.
+    pub motion_max_s: f64,
+    /// Dense samples of the whole job.
+    pub samples_max: u64,
+    /// Size of the written program, MB (2^20 bytes).
+    pub output_max_mb: f64,
+}
+
+impl Default for JobBounds {
+    /// An eight-hour shift of motion at the paper's 1 ms period, and the program it writes.
+    fn default() -> Self {
+        JobBounds { motion_max_s: 8.0 * 3600.0, samples_max: 30_000_000, output_max_mb: 2048.0 }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -90,6 +111,12 @@ struct RawProfile {
     #[serde(default)]
     corner_tolerance_mm: Option<Spanned<f64>>,
     decimals: Spanned<i64>,
+    #[serde(default)]
+    job_motion_max_s: Option<Spanned<f64>>,
+    #[serde(default)]
+    job_samples_max: Option<Spanned<f64>>,
+    #[serde(default)]
+    job_output_max_mb: Option<Spanned<f64>>,
     axes: Spanned<BTreeMap<String, Spanned<RawAxis>>>,
 }
 
@@ -155,6 +182,21 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
     if !(0..=9).contains(&decimals) {
         c.error_at_key(&raw.decimals, format!("`decimals` must be 0 to 9, found {decimals}"));
     }
+    let defaults = JobBounds::default();
+    let job = JobBounds {
+        motion_max_s: raw
+            .job_motion_max_s
+            .as_ref()
+            .map_or(defaults.motion_max_s, |v| c.positive("job_motion_max_s", v)),
+        samples_max: raw
+            .job_samples_max
+            .as_ref()
+            .map_or(defaults.samples_max, |v| c.positive("job_samples_max", v) as u64),
+        output_max_mb: raw
+            .job_output_max_mb
+            .as_ref()
+            .map_or(defaults.output_max_mb, |v| c.positive("job_output_max_mb", v)),
+    };
     let mut axes: [Option<AxisProfile>; AXES] = Default::default();
     for (name, ax) in raw.axes.get_ref() {
         let Some(a) = axis_index(name) else {
@@ -218,5 +260,6 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         corner_tolerance_mm,
         decimals: decimals as u32,
         axes,
+        job,
     })
 }

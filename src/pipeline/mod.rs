@@ -1,6 +1,7 @@
 //! The jobs the binary runs, as library calls: text and profile in, text and figures out.
 //! No file, terminal or clock here: progress is a callback.
 
+pub mod bounds;
 pub mod post;
 pub mod safety;
 pub mod simulate;

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::diag::{Diagnostic, Span, has_errors};
 use crate::emit::{self, Dense};
-use crate::interp::{Feed, Item, Section, Toolpath};
+use crate::interp::{Item, Section, Toolpath};
 use crate::machine::{AxisProfile, Profile};
 use crate::plan::{self, Trajectory};
 use crate::report::{self, Report, SectionRun};
@@ -17,6 +17,7 @@ use crate::reshape::{self, AxisDrive, Method};
 use crate::servo::{Friction, NoFriction};
 use crate::{AXES, AXIS_NAMES};
 
+use super::bounds::{JobSize, section_min_s};
 use super::{Progress, front_end};
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -120,13 +121,17 @@ pub fn post_with(
         return Err(diags);
     }
     diags.extend(check_axes(&toolpath, profile, options));
+    if let Err(d) = JobSize::check_programmed(&toolpath, profile) {
+        diags.push(d);
+    }
     if has_errors(&diags) {
         return Err(diags);
     }
+    let mut size = JobSize::new(profile.job);
     let limits = profile.limits();
     let format =
         emit::Format { machine: profile.name.clone(), period_ms: profile.period_ms, decimals: profile.decimals };
-    let estimates: Vec<f64> = sections_of(&toolpath).map(|s| estimate_s(s, profile.feed_max_mm_s)).collect();
+    let estimates: Vec<f64> = sections_of(&toolpath).map(|s| section_min_s(s, profile)).collect();
     let mut remaining: f64 = estimates.iter().sum();
     let mut done = 0.0;
     progress(done, remaining);
@@ -164,6 +169,10 @@ pub fn post_with(
             (next_plan, next) = (plan_at(next), next + 1);
             continue;
         };
+        if let Err(d) = size.add_section(s, trajectory.points.len(), trajectory.period_s, text.len()) {
+            diags.push(d);
+            return Err(diags);
+        }
         // Within a long section, the bar moves at its stages too (shares of a section's work
         // on a dense raster: planning 40%, reshaping 45%, checks and text the rest).
         let planned = trajectory.points.len().saturating_sub(1) as f64 * trajectory.period_s;
@@ -199,18 +208,6 @@ pub fn post_with(
     }
     progress(done, done);
     Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish) })
-}
-
-/// A quick lower bound of a section's motion time: its moves at their programmed feed.
-fn estimate_s(s: &Section, feed_max_mm_s: f64) -> f64 {
-    s.moves
-        .iter()
-        .map(|m| match m.feed {
-            Feed::Rate { mm_s } if mm_s > 0.0 => m.curve.length() / mm_s.min(feed_max_mm_s),
-            Feed::Rate { .. } => 0.0,
-            Feed::InverseTime { duration_s } => duration_s,
-        })
-        .sum()
 }
 
 /// The reshaped command of a planned section: each moved axis reshaped on its own (in

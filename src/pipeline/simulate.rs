@@ -103,6 +103,8 @@ pub fn simulate(
     if has_errors(&diags) {
         return Err(diags);
     }
+    super::bounds::JobSize::check_programmed(&toolpath, profile).map_err(|d| vec![d])?;
+    let mut size = super::bounds::JobSize::new(profile.job);
     let limits = profile.limits();
     let dt = profile.period_s();
     let mut errors = Vec::new();
@@ -110,7 +112,10 @@ pub fn simulate(
     for item in &toolpath.items {
         let Item::Section(section) = item else { continue };
         match plan::plan_section(section, &limits) {
-            Ok(traj) if traj.points.len() >= 2 => planned.push((section, traj)),
+            Ok(traj) if traj.points.len() >= 2 => {
+                size.add_section(section, traj.points.len(), dt, 0).map_err(|d| vec![d])?;
+                planned.push((section, traj));
+            }
             Ok(_) => {}
             Err(d) => errors.push(d),
         }
