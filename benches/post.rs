@@ -90,7 +90,7 @@ fn reshape(t: &Trajectory, profile: &Profile) -> Vec<[f64; gcode_reshape::AXES]>
             let x = t.axis(a);
             match (&profile.axes[a], moved[a]) {
                 (Some(ax), true) => {
-                    let friction: &dyn Friction = ax.friction.as_ref().expect("trained profile");
+                    let friction: &(dyn Friction + Sync) = ax.friction.as_ref().expect("trained profile");
                     reshape_axis(&x, t.period_s, &AxisDrive { model: ax.model, friction }, Method::Exact)
                 }
                 _ => x,

@@ -88,7 +88,13 @@ struct Figures {
     tail: usize,
 }
 
-fn figures(plant: &AxisModel, model: &AxisModel, friction: &dyn Friction, x: &[f64], method: Method) -> Figures {
+fn figures(
+    plant: &AxisModel,
+    model: &AxisModel,
+    friction: &(dyn Friction + Sync),
+    x: &[f64],
+    method: Method,
+) -> Figures {
     let drive = AxisDrive { model: *model, friction };
     let out = reshape_axis_with(x, DT, &drive, method, &Options::default());
     assert!(out.cmd.len() >= x.len());

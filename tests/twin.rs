@@ -119,8 +119,20 @@ fn errors_of_simulate() {
     for ax in untrained.axes.iter_mut().flatten() {
         ax.friction = None;
     }
+    // It is post's own refusal: simulate --reshape runs post.
     let d = simulate(JOB, &untrained, &options, &mut |_, _| {}).unwrap_err();
-    assert_eq!(d[0].message, "axis x moves but the profile has no trained `friction` for it");
+    assert_eq!(d[0].message, "axis X moves but the profile has no trained friction");
+    // A PI drive (kd = 0) is refused, not simulated unshaped as if reshaped.
+    let mut pi = p.clone();
+    for ax in pi.axes.iter_mut().flatten() {
+        ax.model.kd = 0.0;
+    }
+    let d = simulate(JOB, &pi, &options, &mut |_, _| {}).unwrap_err();
+    assert!(
+        d[0].message.starts_with("axis X cannot be reshaped: the reshaper inverts PID position loops with kd > 0"),
+        "{}",
+        d[0].message
+    );
     // A program error is reported as such.
     assert!(simulate("G1 X1 Y1 F\n", &p, &SimulateOptions::default(), &mut |_, _| {}).is_err());
 }

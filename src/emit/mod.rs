@@ -84,6 +84,19 @@ pub fn pass(out: &mut String, p: &Pass) {
     out.push('\n');
 }
 
+/// How coordinates are rounded, as (program units per mm, last written digits per unit).
+/// SPEC.md: `decimals` digits in every emitted coordinate, inches too (4 decimals of an inch
+/// are 2.54 um: a G20 profile wants decimals = 5).
+fn quantum(inch: bool, decimals: u32) -> (f64, f64) {
+    (if inch { 1.0 / 25.4 } else { 1.0 }, 10f64.powi(decimals as i32))
+}
+
+/// The position that a written coordinate commands, mm: `x` rounded as the section writes it.
+pub fn written_mm(x: f64, inch: bool, decimals: u32) -> f64 {
+    let (scale, pow) = quantum(inch, decimals);
+    (x * scale * pow).round() / pow / scale
+}
+
 /// Writes one section.
 pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let cmd = dense.command;
@@ -123,11 +136,8 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     }
     let mut feed = String::new();
     push_shortest(&mut feed, 60000.0 / format.period_ms);
-    let scale = if s.output.inch { 1.0 / 25.4 } else { 1.0 };
-    // SPEC.md: `decimals` digits in every emitted coordinate, inches too (4 decimals of an
-    // inch are 2.54 um: a G20 profile wants decimals = 5).
     let d = format.decimals;
-    let pow = 10f64.powi(d as i32);
+    let (scale, pow) = quantum(s.output.inch, d);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
     let mut prev: [f64; AXES] = std::array::from_fn(|a| units(start[a]));

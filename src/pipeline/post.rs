@@ -5,8 +5,6 @@
 //! before the next; the report, when asked for, is built section by section. Memory follows
 //! the longest section and the output text, not the whole job's trajectories.
 
-use rayon::prelude::*;
-
 use crate::diag::{Diagnostic, Span, has_errors};
 use crate::emit::{self, Dense};
 use crate::interp::{Item, Section, Toolpath};
@@ -210,25 +208,16 @@ pub fn post_with(
     Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish) })
 }
 
-/// The reshaped command of a planned section: each moved axis reshaped on its own (in
-/// parallel; the axes are independent, so the result does not depend on the scheduling), the
-/// others copied.
+/// The reshaped command of a planned section: each moved axis reshaped with its learned
+/// friction (or none, `--friction none`), the others copied.
 fn reshape_command(s: &Section, t: &Trajectory, profile: &Profile, options: &PostOptions) -> Vec<[f64; AXES]> {
     let moved = moved_axes(s);
-    let cols: Vec<Vec<f64>> = (0..AXES)
-        .into_par_iter()
-        .map(|a| {
-            let x: Vec<f64> = t.points.iter().map(|p| p[a]).collect();
-            let Some(ax) = profile.axes[a].as_ref().filter(|_| moved[a]) else { return x };
-            let friction: &dyn Friction = match (options.friction_none, friction_of(ax)) {
-                (true, _) => &NoFriction,
-                (false, Some(f)) => f,
-                (false, None) => return x,
-            };
-            reshape::reshape_axis(&x, t.period_s, &AxisDrive { model: ax.model, friction }, options.method)
-        })
-        .collect();
-    reshape::merge_axes(&cols)
+    let drives: [Option<AxisDrive>; AXES] = std::array::from_fn(|a| {
+        let ax = profile.axes[a].as_ref().filter(|_| moved[a])?;
+        let friction: &(dyn Friction + Sync) = if options.friction_none { &NoFriction } else { friction_of(ax)? };
+        Some(AxisDrive { model: ax.model, friction })
+    });
+    reshape::reshape_section(&t.points, t.period_s, &drives, options.method)
 }
 
 fn sections_of(toolpath: &Toolpath) -> impl Iterator<Item = &Section> {
@@ -275,7 +264,20 @@ fn check_axes(toolpath: &Toolpath, profile: &Profile, options: &PostOptions) -> 
             }
         }
     }
-    if options.no_reshape || options.friction_none {
+    if options.no_reshape {
+        return diags;
+    }
+    for a in 0..AXES {
+        if let (Some(span), Some(ax)) = (first_move[a], &profile.axes[a])
+            && let Err(why) = reshape::invertible(&ax.model)
+        {
+            // Writing the planned trajectory as if it were reshaped would hide it.
+            diags.push(Diagnostic::error(span, format!("axis {} cannot be reshaped: {why}", AXIS_NAMES[a])).with_hint(
+                "post with --no-reshape to write the planned trajectory unshaped, or give the profile the drive's kd",
+            ));
+        }
+    }
+    if options.friction_none {
         return diags;
     }
     for a in 0..AXES {
@@ -298,9 +300,9 @@ fn check_axes(toolpath: &Toolpath, profile: &Profile, options: &PostOptions) -> 
 }
 
 /// The friction the reshaper uses for an axis: the trained SNN of its profile.
-fn friction_of(ax: &AxisProfile) -> Option<&dyn Friction> {
+fn friction_of(ax: &AxisProfile) -> Option<&(dyn Friction + Sync)> {
     // The single place where the learned friction model is plugged into the reshaper.
-    ax.friction.as_ref().map(|snn| snn as &dyn Friction)
+    ax.friction.as_ref().map(|snn| snn as &(dyn Friction + Sync))
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
 //! `simulate`: run a program through the digital twin of the profile.
 //!
-//! Each motion section is planned (a dense G93 program runs with its own block timing),
-//! optionally reshaped, and run from rest at its start through the model of each moved axis
+//! Each motion section is planned (a dense G93 program runs with its own block timing), or
+//! with `--reshape` posted by `post` itself (its plan, reshaping and checks; the command
+//! rounded as it is written, in the section's units), and run from rest at its start through the model of each moved axis
 //! with the profile's `plant` friction. The tracking error is the desired (planned) position
 //! minus the simulated one at every sample of the section: the planned samples, or the
 //! reshaped command's samples when they are more (the reshaped command comes back to the end
@@ -12,17 +13,17 @@
 
 use crate::AXES;
 use crate::diag::{Diagnostic, has_errors};
+use crate::emit;
 use crate::interp::{self, Item, Section};
 use crate::machine::Profile;
 use crate::plan::{self, Trajectory};
-use crate::reshape::{self, AxisDrive};
 use crate::servo::log::{LoggedAxis, SensorLog, decimals_for};
-use crate::servo::{self, DEFAULT_SUBSTEPS, Friction, NoFriction};
+use crate::servo::{self, DEFAULT_SUBSTEPS};
 
 use rayon::prelude::*;
 
 use super::Progress;
-use super::post::PostOptions;
+use super::post::{Keep, PostOptions};
 
 /// Lower-case axis names, by index.
 const NAMES: [&str; AXES] = ["x", "y", "z"];
@@ -107,31 +108,43 @@ pub fn simulate(
     let mut size = super::bounds::JobSize::new(profile.job);
     let limits = profile.limits();
     let dt = profile.period_s();
+    let sections = toolpath.items.iter().filter_map(|i| if let Item::Section(s) = i { Some(s) } else { None });
     let mut errors = Vec::new();
     let mut planned = Vec::new();
-    for item in &toolpath.items {
-        let Item::Section(section) = item else { continue };
-        match plan::plan_section(section, &limits) {
-            Ok(traj) if traj.points.len() >= 2 => {
-                size.add_section(section, traj.points.len(), dt, 0).map_err(|d| vec![d])?;
-                planned.push((section, traj));
+    if let Some(post) = &options.reshape {
+        // The command is the one `post` writes: its plan, its reshaping, its rounding.
+        let post = PostOptions { interp: options.interp, ..post.clone() };
+        let out = super::post::post_with(src, profile, &post, Keep::Sections, &mut |_, _| {})?;
+        for (section, o) in sections.zip(out.sections) {
+            if o.trajectory.points.len() >= 2 {
+                let cmd = written(o.command(), section, profile);
+                planned.push(Planned { section, traj: o.trajectory, cmd });
             }
-            Ok(_) => {}
-            Err(d) => errors.push(d),
+        }
+    } else {
+        for section in sections {
+            match plan::plan_section(section, &limits) {
+                Ok(traj) if traj.points.len() >= 2 => {
+                    size.add_section(section, traj.points.len(), dt, 0).map_err(|d| vec![d])?;
+                    planned.push(Planned { section, cmd: traj.points.clone(), traj });
+                }
+                Ok(_) => {}
+                Err(d) => errors.push(d),
+            }
         }
     }
     if !errors.is_empty() {
         return Err(errors);
     }
     let mut moved = [false; AXES];
-    for (_, traj) in &planned {
+    for Planned { traj, .. } in &planned {
         for (m, t) in moved.iter_mut().zip(traj.moved_axes()) {
             *m |= t;
         }
     }
     // One error per axis without a plant, at the first move that moves it.
     let mut reported = [false; AXES];
-    for (section, traj) in &planned {
+    for Planned { section, traj, .. } in &planned {
         for a in (0..AXES).filter(|&a| traj.moved_axes()[a]) {
             if profile.axes[a].as_ref().and_then(|ax| ax.plant.as_ref()).is_none() && !reported[a] {
                 reported[a] = true;
@@ -150,7 +163,6 @@ pub fn simulate(
     if !errors.is_empty() {
         return Err(errors);
     }
-    let planned = reshape_all(planned, profile, options, dt)?;
     let total_s: f64 = planned.iter().map(|p| p.cmd.len() as f64 * dt).sum();
     let mut acc = [Acc::default(); AXES];
     let mut logged: Vec<LoggedAxis> = (0..AXES)
@@ -213,49 +225,15 @@ fn quantise(x: f64, res_mm: f64) -> f64 {
     if res_mm > 0.0 { (x / res_mm).round() * res_mm } else { x }
 }
 
-/// The command of each section: the planned trajectory itself, or with `--reshape` the
-/// reshaped one at the profile's `decimals`, as the emitted program would carry it.
-fn reshape_all<'a>(
-    planned: Vec<(&'a Section, Trajectory)>,
-    profile: &Profile,
-    options: &SimulateOptions,
-    dt: f64,
-) -> Result<Vec<Planned<'a>>, Vec<Diagnostic>> {
-    let Some(post) = &options.reshape else {
-        return Ok(planned
-            .into_iter()
-            .map(|(section, traj)| Planned { section, cmd: traj.points.clone(), traj })
-            .collect());
-    };
-    let scale = 10f64.powi(profile.decimals as i32);
-    let mut out = Vec::with_capacity(planned.len());
-    for (section, traj) in planned {
-        let moved = traj.moved_axes();
-        let mut drives: [Option<AxisDrive>; AXES] = Default::default();
-        for a in (0..AXES).filter(|&a| moved[a]) {
-            let ax = profile.axes[a].as_ref().expect("moved axes are in the profile");
-            let friction: &dyn Friction = match (&ax.friction, post.friction_none) {
-                (_, true) => &NoFriction,
-                (Some(snn), false) => snn,
-                (None, false) => {
-                    return Err(vec![
-                        Diagnostic::error(
-                            section.moves[0].span,
-                            format!("axis {} moves but the profile has no trained `friction` for it", NAMES[a]),
-                        )
-                        .with_hint("train it from a sensor log (`train`), or give `--friction none`"),
-                    ]);
-                }
-            };
-            drives[a] = Some(AxisDrive { model: ax.model, friction });
-        }
-        let mut cmd = reshape::reshape_section(&traj.points, dt, &drives, post.method);
-        for q in &mut cmd {
-            for a in (0..AXES).filter(|&a| moved[a]) {
-                q[a] = (q[a] * scale).round() / scale;
-            }
-        }
-        out.push(Planned { section, traj, cmd });
-    }
-    Ok(out)
+/// The command as the section writes it: each moved axis rounded to the profile's decimals in
+/// the section's units (a G20 section in inches).
+fn written(cmd: &[[f64; AXES]], section: &Section, profile: &Profile) -> Vec<[f64; AXES]> {
+    let moved: [bool; AXES] = std::array::from_fn(|a| cmd.first().is_some_and(|f| cmd.iter().any(|p| p[a] != f[a])));
+    cmd.iter()
+        .map(|p| {
+            std::array::from_fn(|a| {
+                if moved[a] { emit::written_mm(p[a], section.output.inch, profile.decimals) } else { p[a] }
+            })
+        })
+        .collect()
 }

@@ -45,7 +45,7 @@ use crate::servo::{AxisModel, Friction};
 /// The machine of one axis as the reshaper knows it: dynamics, gains and learned friction.
 pub struct AxisDrive<'a> {
     pub model: AxisModel,
-    pub friction: &'a dyn Friction,
+    pub friction: &'a (dyn Friction + Sync),
 }
 
 /// Sections from this many samples on run the exact method with the friction tabulated
@@ -105,6 +105,20 @@ pub struct Reshaped {
     pub refinement: Refinement,
 }
 
+/// Whether the reshaper can invert an axis's loop: both methods integrate the PID law
+/// kd e' + kp e + ki ∫e = u for e, which needs kd > 0 (a PI drive, kd = 0, is not inverted
+/// yet). `Err` says why, for a diagnostic.
+pub fn invertible(m: &AxisModel) -> Result<(), String> {
+    if m.kd > 0.0 && m.kp > 0.0 && m.J > 0.0 {
+        return Ok(());
+    }
+    Err(format!(
+        "the reshaper inverts PID position loops with kd > 0; this one has kp {}, ki {}, kd {} \
+         (a PI drive is not reshaped yet)",
+        m.kp, m.ki, m.kd
+    ))
+}
+
 /// Reshapes one axis: from the desired samples `x` (at rest at both ends, period `dt`), the
 /// command samples X. The result is at least as long as `x`: where the command has not come
 /// back to the end point when x stops, samples follow until it has.
@@ -118,8 +132,8 @@ pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, 
     let f = drive.friction;
     let n = x.len();
     let still = x.windows(2).all(|w| w[0] == w[1]);
-    // The PID law needs kd > 0 (relative degree one); the profile check rejects the others.
-    if n < 2 || still || !(m.kd > 0.0 && m.kp > 0.0 && m.J > 0.0 && dt > 0.0) {
+    // The PID law needs kd > 0 (relative degree one): `post` refuses the others (`invertible`).
+    if n < 2 || still || invertible(m).is_err() || dt <= 0.0 {
         return Reshaped { cmd: x.to_vec(), ..Default::default() };
     }
     let x_end = x[n - 1];
@@ -191,7 +205,10 @@ pub fn reshape_section(
     drives: &[Option<AxisDrive>; AXES],
     method: Method,
 ) -> Vec<[f64; AXES]> {
+    use rayon::prelude::*;
+    // The axes are independent: in parallel (the result does not depend on the scheduling).
     let cols: Vec<Vec<f64>> = (0..AXES)
+        .into_par_iter()
         .map(|a| {
             let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
             match &drives[a] {
