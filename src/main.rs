@@ -96,6 +96,9 @@ pub struct PostArgs {
     /// Write a report of the job (.svg or .json).
     #[arg(long, value_name = "R.svg|R.json")]
     pub report: Option<PathBuf>,
+    /// No progress bars and no summary line (warnings and errors still show).
+    #[arg(short, long)]
+    pub quiet: bool,
     #[command(flatten)]
     pub shape: ShapeArgs,
 }

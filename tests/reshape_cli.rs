@@ -238,3 +238,28 @@ fn safety_of_reshaped_commands() {
         assert!(warnings.iter().any(|w| w.message.starts_with(&acc)), "{warnings:#?}");
     }
 }
+
+#[test]
+fn post_ends_with_its_summary_line_unless_quiet() {
+    let machine = format!("{ROOT}/machines/paper-test1.toml");
+    let sample = format!("{ROOT}/samples/butterfly.nc");
+    let stderr = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_gcode-reshape"))
+            .args(["post", &sample, "--machine", &machine, "-o", "-"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let line = stderr(&[]);
+    let last = line.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with(&format!(
+            "{sample}: 1 section, 3127 dense blocks, 3.127 s of motion; predicted tracking error (trained model): X "
+        )),
+        "{line}"
+    );
+    assert!(stderr(&["-q"]).lines().all(|l| !l.contains("dense blocks")));
+    assert!(stderr(&["--no-reshape"]).trim_end().ends_with("3103 dense blocks, 3.103 s of motion, not reshaped"));
+}

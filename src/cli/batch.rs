@@ -44,7 +44,7 @@ pub fn run(dir: &Path, args: &PostArgs, output: &Path, jobs: Option<usize>) -> C
         .build()
         .map_err(|e| file_error(dir, format!("cannot start {threads} jobs: {e}")))?;
 
-    let bars = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
+    let bars = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() && !args.quiet {
         ProgressDrawTarget::stderr()
     } else {
         ProgressDrawTarget::hidden()

@@ -167,6 +167,12 @@ impl MotionProgress {
         MotionProgress { bar, terminal: std::io::stderr().is_terminal(), shown: false }
     }
 
+    /// A bar that never shows (`-q`).
+    pub fn hidden(mut self, hidden: bool) -> Self {
+        self.terminal &= !hidden;
+        self
+    }
+
     /// The library's progress callback: `done` of `total` seconds of motion.
     pub fn update(&mut self, done: f64, total: f64) {
         if self.terminal && !self.shown && self.bar.elapsed() > Duration::from_secs(1) {

@@ -23,7 +23,7 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
         },
     };
     let options = post_options(args);
-    let mut bar = MotionProgress::new("post");
+    let mut bar = MotionProgress::new("post").hidden(args.quiet);
     // Each section is dropped once written; the report's figures are gathered as the job goes.
     let keep = if report_kind.is_some() { Keep::Report } else { Keep::Nothing };
     let result = post_with(&src, &profile, &options, keep, &mut |done, total| bar.update(done, total));
@@ -36,6 +36,9 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
         }
     };
     print_diags(input, &src, &out.warnings);
+    if !args.quiet {
+        eprintln!("{}: {}", input.display(), out.summary.line());
+    }
     let Some((path, svg)) = args.report.as_deref().zip(report_kind) else {
         return write_output(output, out.text.as_bytes());
     };

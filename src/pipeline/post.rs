@@ -11,7 +11,7 @@ use crate::interp::{Item, Section, Toolpath};
 use crate::machine::{AxisProfile, Profile};
 use crate::plan::{self, Trajectory};
 use crate::report::{self, Report, SectionRun};
-use crate::reshape::{self, AxisDrive, Method};
+use crate::reshape::{self, AxisDrive, Method, Prediction};
 use crate::servo::{Friction, NoFriction};
 use crate::{AXES, AXIS_NAMES};
 
@@ -51,6 +51,66 @@ pub struct PostOutput {
     pub sections: Vec<SectionOutput>,
     /// The report, when built as the job went ([`Keep::Report`]).
     pub figures: Option<Report>,
+    /// The job in one line's figures (SPEC.md "Summary").
+    pub summary: Summary,
+}
+
+/// What a job wrote, and what the reshaper's model predicts of it (SPEC.md "Summary").
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    /// Sections written as dense blocks.
+    pub sections: usize,
+    /// Dense blocks written, one per period.
+    pub blocks: usize,
+    /// Their motion time, s.
+    pub motion_s: f64,
+    /// Reshaped (not `--no-reshape`), and with which friction: `None` for `--friction none`.
+    pub reshaped: Option<bool>,
+    /// Per axis, the largest tracking error over the job that the reshaper's model predicts,
+    /// unshaped and reshaped: where the axis was reshaped.
+    pub predicted: [Option<Prediction>; AXES],
+}
+
+impl Summary {
+    /// The line `post` ends a job with, fixed decimals.
+    pub fn line(&self) -> String {
+        let plural = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+        let mut line = format!(
+            "{}, {}, {:.3} s of motion",
+            plural(self.sections, "section"),
+            plural(self.blocks, "dense block"),
+            self.motion_s
+        );
+        let predicted: Vec<String> = (0..AXES)
+            .filter_map(|a| {
+                let p = self.predicted[a]?;
+                Some(format!("{} {:.3} -> {:.3} um", AXIS_NAMES[a], p.unshaped_mm * 1e3, p.reshaped_mm * 1e3))
+            })
+            .collect();
+        match self.reshaped {
+            None => line.push_str(", not reshaped"),
+            Some(_) if predicted.is_empty() => {}
+            Some(friction) => {
+                let model = if friction { "trained model" } else { "model without friction" };
+                line.push_str(&format!("; predicted tracking error ({model}): {}", predicted.join(", ")));
+            }
+        }
+        line
+    }
+
+    fn add(&mut self, command: &[[f64; AXES]], period_s: f64, predicted: &[Option<Prediction>; AXES]) {
+        let moves = command.first().is_some_and(|f| command.iter().any(|p| p != f));
+        if moves {
+            self.sections += 1;
+            self.blocks += command.len() - 1;
+            self.motion_s += (command.len() - 1) as f64 * period_s;
+        }
+        for (sum, p) in self.predicted.iter_mut().zip(predicted) {
+            if let Some(p) = p {
+                *sum = Some(sum.map_or(*p, |s| s.max(*p)));
+            }
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -140,6 +200,8 @@ pub fn post_with(
     // After a planning error the remaining sections are only planned, for their diagnostics.
     let mut failed = false;
     let mut safety = super::safety::SafetyState::job(!options.no_reshape, !options.friction_none);
+    let mut summary =
+        Summary { reshaped: (!options.no_reshape).then_some(!options.friction_none), ..Summary::default() };
     let mut estimates = estimates.into_iter();
     let sections: Vec<&Section> = sections_of(&toolpath).collect();
     let plan_at = |i: usize| sections.get(i).map(|s| plan::plan_section(s, &limits));
@@ -176,8 +238,14 @@ pub fn post_with(
         let planned = trajectory.points.len().saturating_sub(1) as f64 * trajectory.period_s;
         let total = done + planned + remaining.max(0.0);
         progress(done + 0.40 * planned, total);
-        let (command, following) = rayon::join(
-            || if options.no_reshape { Vec::new() } else { reshape_command(s, &trajectory, profile, options) },
+        let ((command, predicted), following) = rayon::join(
+            || {
+                if options.no_reshape {
+                    (Vec::new(), [None; AXES])
+                } else {
+                    reshape_command(s, &trajectory, profile, options)
+                }
+            },
             || plan_at(next),
         );
         (next_plan, next) = (following, next + 1);
@@ -192,6 +260,7 @@ pub fn post_with(
             || emit::section(&mut text, s, &dense, &format),
         );
         diags.extend(checked);
+        summary.add(out.command(), out.trajectory.period_s, &predicted);
         if let Some(b) = &mut builder {
             b.add(&out.run());
         }
@@ -205,19 +274,26 @@ pub fn post_with(
         return Err(diags);
     }
     progress(done, done);
-    Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish) })
+    Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish), summary })
 }
 
 /// The reshaped command of a planned section: each moved axis reshaped with its learned
-/// friction (or none, `--friction none`), the others copied.
-fn reshape_command(s: &Section, t: &Trajectory, profile: &Profile, options: &PostOptions) -> Vec<[f64; AXES]> {
+/// friction (or none, `--friction none`), the others copied; and what the reshaper's model
+/// predicts of each reshaped axis.
+fn reshape_command(
+    s: &Section,
+    t: &Trajectory,
+    profile: &Profile,
+    options: &PostOptions,
+) -> (Vec<[f64; AXES]>, [Option<Prediction>; AXES]) {
     let moved = moved_axes(s);
     let drives: [Option<AxisDrive>; AXES] = std::array::from_fn(|a| {
         let ax = profile.axes[a].as_ref().filter(|_| moved[a])?;
         let friction: &(dyn Friction + Sync) = if options.friction_none { &NoFriction } else { friction_of(ax)? };
         Some(AxisDrive { model: ax.model, friction })
     });
-    reshape::reshape_section(&t.points, t.period_s, &drives, options.method)
+    let opts = reshape::Options { predict: true, ..reshape::Options::default() };
+    reshape::reshape_section_with(&t.points, t.period_s, &drives, options.method, &opts)
 }
 
 fn sections_of(toolpath: &Toolpath) -> impl Iterator<Item = &Section> {
@@ -329,6 +405,31 @@ mod tests {
 
     fn no_reshape() -> PostOptions {
         PostOptions { no_reshape: true, ..Default::default() }
+    }
+
+    #[test]
+    fn the_summary_line() {
+        let profile = machine::load(PROFILE).unwrap();
+        let out = run(PROGRAM, &profile, &no_reshape()).unwrap();
+        let s = &out.summary;
+        assert_eq!((s.sections, s.blocks), (1, out.sections[0].command().len() - 1));
+        assert_eq!(
+            s.line(),
+            format!("1 section, {} dense blocks, {:.3} s of motion, not reshaped", s.blocks, s.motion_s)
+        );
+        // Reshaped: the model's prediction of each moved axis, unshaped and reshaped.
+        let out = run(PROGRAM, &profile, &PostOptions::default()).unwrap();
+        let p = out.summary.predicted;
+        let (x, y) = (p[0].unwrap(), p[1].unwrap());
+        assert!(p[2].is_none());
+        assert!(x.unshaped_mm > 0.05 && x.reshaped_mm < 1e-3 && y.reshaped_mm < 1e-3, "{p:?}");
+        assert!(
+            out.summary.line().contains("; predicted tracking error (trained model): X "),
+            "{}",
+            out.summary.line()
+        );
+        let none = run(PROGRAM, &profile, &PostOptions { friction_none: true, ..Default::default() }).unwrap();
+        assert!(none.summary.line().contains("(model without friction)"), "{}", none.summary.line());
     }
 
     #[test]

@@ -71,6 +71,10 @@ pub struct Options {
     pub settle_mm: f64,
     /// Longest tail, s.
     pub max_tail_s: f64,
+    /// Also predict the tracking error of the unshaped and the reshaped command with the
+    /// reshaper's own model ([`Reshaped::predicted`]): one more model run (two for the paper's
+    /// method).
+    pub predict: bool,
 }
 
 impl Default for Options {
@@ -82,6 +86,7 @@ impl Default for Options {
             hold_fraction: 0.5,
             settle_mm: 1e-4,
             max_tail_s: 10.0,
+            predict: false,
         }
     }
 }
@@ -103,6 +108,28 @@ pub struct Reshaped {
     pub tail: usize,
     /// What the exact method's iteration reached (default for the paper's method).
     pub refinement: Refinement,
+    /// With [`Options::predict`]: what the model predicts.
+    pub predicted: Option<Prediction>,
+}
+
+/// The tracking error that the reshaper's own model (the profile's dynamics and the friction it
+/// was given, never the twin's `plant`) predicts for an axis, largest over its samples, mm.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Prediction {
+    /// With the planned trajectory itself as the command.
+    pub unshaped_mm: f64,
+    /// With the reshaped command (not rounded to the written digits).
+    pub reshaped_mm: f64,
+}
+
+impl Prediction {
+    /// The larger of two predictions, field by field (over the sections of a job).
+    pub fn max(self, o: Prediction) -> Prediction {
+        Prediction {
+            unshaped_mm: self.unshaped_mm.max(o.unshaped_mm),
+            reshaped_mm: self.reshaped_mm.max(o.reshaped_mm),
+        }
+    }
 }
 
 /// Whether the reshaper can invert an axis's loop: both methods integrate the PID law
@@ -194,7 +221,21 @@ fn shape<F: Friction + ?Sized>(
         cmd.resize(n, x_end);
     }
     let tail = cmd.len() - n;
-    Reshaped { cmd, tail, refinement }
+    let predicted = opts.predict.then(|| {
+        let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
+        // The desired position holds its end after the motion, as long as either command runs.
+        let error = |c: &[f64]| {
+            let pos = crate::servo::run_with(m, f, c, dt, substeps).pos;
+            pos.iter().enumerate().fold(0.0f64, |e, (k, p)| e.max((xd.get(k).unwrap_or(&x_end) - p).abs()))
+        };
+        let mut unshaped = xd.to_vec();
+        unshaped.resize(cmd.len(), x_end);
+        // The exact method's iteration has run the model on its command already: its residual
+        // at the samples is the prediction (the landing and the tail only meet the end point).
+        let reshaped_mm = if method == Method::Exact { refinement.residual_mm } else { error(&cmd) };
+        Prediction { unshaped_mm: error(&unshaped), reshaped_mm }
+    });
+    Reshaped { cmd, tail, refinement, predicted }
 }
 
 /// Reshapes every axis that has a drive; the others are copied. All axes are padded with
@@ -205,19 +246,36 @@ pub fn reshape_section(
     drives: &[Option<AxisDrive>; AXES],
     method: Method,
 ) -> Vec<[f64; AXES]> {
+    reshape_section_with(points, dt, drives, method, &Options::default()).0
+}
+
+/// [`reshape_section`] with explicit options, and each reshaped axis's prediction (with
+/// [`Options::predict`]).
+pub fn reshape_section_with(
+    points: &[[f64; AXES]],
+    dt: f64,
+    drives: &[Option<AxisDrive>; AXES],
+    method: Method,
+    opts: &Options,
+) -> (Vec<[f64; AXES]>, [Option<Prediction>; AXES]) {
     use rayon::prelude::*;
     // The axes are independent: in parallel (the result does not depend on the scheduling).
-    let cols: Vec<Vec<f64>> = (0..AXES)
+    let cols: Vec<(Vec<f64>, Option<Prediction>)> = (0..AXES)
         .into_par_iter()
         .map(|a| {
             let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
             match &drives[a] {
-                Some(d) => reshape_axis(&x, dt, d, method),
-                None => x,
+                Some(d) => {
+                    let r = reshape_axis_with(&x, dt, d, method, opts);
+                    (r.cmd, r.predicted)
+                }
+                None => (x, None),
             }
         })
         .collect();
-    merge_axes(&cols)
+    let predicted = std::array::from_fn(|a| cols[a].1);
+    let cols: Vec<Vec<f64>> = cols.into_iter().map(|c| c.0).collect();
+    (merge_axes(&cols), predicted)
 }
 
 /// The per-axis results of a section as samples: every axis padded with its last value to the
