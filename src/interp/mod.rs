@@ -3,8 +3,12 @@
 //! source text, in order. All coordinates are absolute program coordinates in mm.
 
 mod arc;
+mod motion;
+mod nurbs;
+mod place;
 mod spline;
 mod state;
+mod words;
 
 pub use arc::fmt_g4;
 

@@ -73,6 +73,45 @@ pub enum Support {
     Unsupported(&'static str),
 }
 
+/// The G codes the front end acts on, by name, as value times 10 (`Word::code`) like the
+/// table of `g_code`: `G5_2` is G5.2 (52), not G52 (520).
+pub const G0: u32 = 0;
+pub const G1: u32 = 10;
+pub const G2: u32 = 20;
+pub const G3: u32 = 30;
+pub const G4: u32 = 40;
+pub const G5: u32 = 50;
+pub const G5_1: u32 = 51;
+pub const G5_2: u32 = 52;
+pub const G6_2: u32 = 62;
+/// Lathe radius mode (the default of its group).
+pub const G8: u32 = 80;
+pub const G10: u32 = 100;
+/// Polar coordinates off (the default of its group).
+pub const G15: u32 = 150;
+pub const G17: u32 = 170;
+pub const G18: u32 = 180;
+pub const G20: u32 = 200;
+pub const G28: u32 = 280;
+pub const G30: u32 = 300;
+pub const G40: u32 = 400;
+pub const G52: u32 = 520;
+pub const G53: u32 = 530;
+pub const G54: u32 = 540;
+pub const G64: u32 = 640;
+/// Coordinate rotation off (the default of its group).
+pub const G69: u32 = 690;
+pub const G70: u32 = 700;
+pub const G71: u32 = 710;
+pub const G80: u32 = 800;
+pub const G90_1: u32 = 901;
+pub const G91: u32 = 910;
+pub const G92: u32 = 920;
+pub const G92_1: u32 = 921;
+pub const G92_2: u32 = 922;
+pub const G92_3: u32 = 923;
+pub const G93: u32 = 930;
+
 /// Modal group and support of a G code given as value times 10 (`Word::code`); `None` for a
 /// code that is not in the dialect.
 pub fn g_code(code: u32) -> Option<(GGroup, Support)> {
@@ -145,5 +184,48 @@ mod tests {
         assert_eq!(g_code(1230), None);
         assert_eq!(g_name(62), "G6.2");
         assert_eq!(g_name(540), "G54");
+    }
+
+    #[test]
+    fn named_codes_are_the_codes_they_name() {
+        let named = [
+            (G0, "G0"),
+            (G1, "G1"),
+            (G2, "G2"),
+            (G3, "G3"),
+            (G4, "G4"),
+            (G5, "G5"),
+            (G5_1, "G5.1"),
+            (G5_2, "G5.2"),
+            (G6_2, "G6.2"),
+            (G8, "G8"),
+            (G10, "G10"),
+            (G15, "G15"),
+            (G17, "G17"),
+            (G18, "G18"),
+            (G20, "G20"),
+            (G28, "G28"),
+            (G30, "G30"),
+            (G40, "G40"),
+            (G52, "G52"),
+            (G53, "G53"),
+            (G54, "G54"),
+            (G64, "G64"),
+            (G69, "G69"),
+            (G70, "G70"),
+            (G71, "G71"),
+            (G80, "G80"),
+            (G90_1, "G90.1"),
+            (G91, "G91"),
+            (G92, "G92"),
+            (G92_1, "G92.1"),
+            (G92_2, "G92.2"),
+            (G92_3, "G92.3"),
+            (G93, "G93"),
+        ];
+        for (code, name) in named {
+            assert_eq!(g_name(code), name);
+            assert!(g_code(code).is_some(), "{name} is not in the table");
+        }
     }
 }

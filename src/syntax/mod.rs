@@ -309,6 +309,7 @@ impl Piece {
                 pos = next;
                 continue;
             }
+            // M2 or M30 (`code` is the value times 10).
             let ends = words.iter().any(|w| w.letter == b'M' && matches!(w.code(), Some(20) | Some(300)));
             piece.seen_words |= !words.is_empty();
             let percent = info.percent;
@@ -360,7 +361,7 @@ fn check_block(src: &str, words: &[Word], seen_words: bool) -> Result<(), Diagno
                 let Some((group, support)) = codes::g_code(code) else {
                     return Err(Diagnostic::error(w.span, format!("unknown G code {name}")));
                 };
-                if let (Support::Unsupported(_), 700 | 710) = (support, code) {
+                if let (Support::Unsupported(_), codes::G70 | codes::G71) = (support, code) {
                     return Err(Diagnostic::error(w.span, format!("{name}: lathe cycles not supported"))
                         .with_hint("in older dialects G70/G71 mean inch/metric units: write G20/G21"));
                 }
@@ -369,7 +370,7 @@ fn check_block(src: &str, words: &[Word], seen_words: bool) -> Result<(), Diagno
                         .with_hint(format!("the CAM post must expand {feature} into G0/G1/G2/G3 moves")));
                 }
                 // G80 beside another motion code is accepted (CAM headers write `G0 G80`).
-                let g80 = |c: u32| c == 800;
+                let g80 = |c: u32| c == codes::G80;
                 if let Some(other) =
                     g_groups[group as usize].filter(|c| !(group == codes::GGroup::Motion && (g80(*c) || g80(code))))
                 {
