@@ -207,8 +207,19 @@ pub fn step_with<F: Friction + ?Sized>(
     let grid = |k: usize| if k >= substeps { dt } else { k as f64 * h };
     let mut t = 0.0;
     let mut k_next = 1; // index of the next grid point after t
+    // Without a stiction band (no Coulomb or static friction, e.g. `--friction none`) the
+    // friction is continuous through omega = 0: a velocity zero is no event, and locating one
+    // at every sub-step of an axis that stands (its velocity a rounding error either way)
+    // tripled the cost of a model run.
+    let smooth = hi == 0.0 && lo == 0.0;
     // Friction branch: +1 or -1 while moving, 0 while stuck.
-    let mut dir = if s.v == 0.0 { 0.0 } else { s.v.signum() };
+    let mut dir = if s.v != 0.0 {
+        s.v.signum()
+    } else if smooth {
+        1.0
+    } else {
+        0.0
+    };
     while t < dt {
         if dir == 0.0 {
             // Stuck: x and v held, ie and u are polynomials of tau = time since t.
@@ -237,10 +248,13 @@ pub fn step_with<F: Friction + ?Sized>(
         let t_next = grid(k_next);
         let hs = t_next - t;
         let new = lp.rk4(t, s, hs, dir);
-        if dir * new.v > 0.0 {
+        if dir * new.v > 0.0 || smooth {
             *s = new;
             t = t_next;
             k_next += 1;
+            if new.v != 0.0 {
+                dir = new.v.signum();
+            }
         } else if s.v == 0.0 {
             // Just broke away (or reversed) but the net torque does not carry it: standing again.
             *s = AxisState { v: 0.0, ..new };
