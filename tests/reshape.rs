@@ -174,53 +174,19 @@ fn one_percent_of_friction_error_costs_about_a_micron() {
     }
 }
 
-/// The butterfly (Fig. 7 of the paper) planned by the crate's planner at 150 mm/s and
-/// 3000 mm/s^2, or None when the shared data is absent.
+/// The butterfly (Fig. 7 of the paper, samples/butterfly.nc) planned by the crate's planner at
+/// 150 mm/s and 3000 mm/s^2.
 fn butterfly() -> Option<[Vec<f64>; 2]> {
-    use gcode_reshape::geometry::{Curve, Nurbs, Vec3};
-    use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
+    use gcode_reshape::interp::Item;
     use gcode_reshape::plan::{Limits, plan_section};
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/butterfly.toml");
-    let Ok(text) = std::fs::read_to_string(path) else {
-        println!("{path} absent: butterfly skipped");
-        return None;
-    };
-    let doc: toml::Table = text.parse().expect("butterfly.toml parses");
-    let nums = |key: &str| -> Vec<f64> {
-        doc[key]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_float().unwrap_or_else(|| v.as_integer().unwrap() as f64))
-            .collect()
-    };
-    let points: Vec<Vec3> = doc["points"]
-        .as_array()
-        .unwrap()
+    let src = include_str!("../samples/butterfly.nc");
+    let (toolpath, diags) = gcode_reshape::pipeline::front_end(src, &Default::default());
+    assert!(!gcode_reshape::diag::has_errors(&diags), "{diags:?}");
+    let section = toolpath
+        .items
         .iter()
-        .map(|p| {
-            let p = p.as_array().unwrap();
-            Vec3::new(p[0].as_float().unwrap(), p[1].as_float().unwrap(), 0.0)
-        })
-        .collect();
-    let curve = Nurbs {
-        degree: doc["degree"].as_integer().unwrap() as usize,
-        knots: nums("knots"),
-        points,
-        weights: nums("weights"),
-    };
-    let start = curve.points[0];
-    let section = Section {
-        start,
-        moves: vec![Move {
-            curve: Curve::Nurbs(curve),
-            feed: Feed::Rate { mm_s: 150.0 },
-            line: 1,
-            span: Default::default(),
-        }],
-        inline: vec![],
-        output: OutputMode { inch: false, incremental: false, inverse_time: false, feed: None },
-    };
+        .find_map(|i| if let Item::Section(s) = i { Some(s) } else { None })
+        .expect("the butterfly is one section");
     let limits = Limits {
         period_s: DT,
         feed_max_mm_s: 150.0,
@@ -230,7 +196,7 @@ fn butterfly() -> Option<[Vec<f64>; 2]> {
         acc_max_mm_s2: [3000.0; 3],
         jerk_max_mm_s3: [None; 3],
     };
-    let traj = plan_section(&section, &limits).expect("the butterfly plans");
+    let traj = plan_section(section, &limits).expect("the butterfly plans");
     Some([traj.axis(0), traj.axis(1)])
 }
 
