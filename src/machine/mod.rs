@@ -7,6 +7,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 mod check;
+pub mod limits;
 #[cfg(test)]
 mod tests;
 

@@ -4,12 +4,11 @@
 
 use crate::diag::{Diagnostic, Span};
 use crate::interp::{Feed, Section};
-use crate::machine::Profile;
+use crate::machine::limits::{acceleration_peak, velocity_peak};
+use crate::machine::{AxisProfile, Profile};
 use crate::plan::Trajectory;
 use crate::{AXES, AXIS_NAMES};
 
-/// Relative margin before a limit counts as exceeded (float noise of the differences).
-const LIMIT_MARGIN: f64 = 1e-6;
 /// Excess over the travel that counts, mm (well under any written digit).
 const TRAVEL_EPS_MM: f64 = 1e-9;
 
@@ -116,7 +115,7 @@ pub fn check_section(
         // instead, whatever they ask of the axes.
         if timed && !seen.timed_warned[a] {
             let xd = trajectory.axis(a);
-            if let Some((k, what, peak, limit, unit)) = beyond_limits(&xd, dt, ax.vel_max_mm_s, ax.acc_max_mm_s2) {
+            if let Some((k, what, peak, limit, unit)) = beyond_limits(&xd, dt, ax) {
                 seen.timed_warned[a] = true;
                 diags.push(
                     Diagnostic::warning(
@@ -136,14 +135,14 @@ pub fn check_section(
         }
         if !seen.velocity_warned[a]
             && let Some((k, peak)) = velocity_peak(&x, dt)
-            && peak.abs() > ax.vel_max_mm_s * (1.0 + LIMIT_MARGIN)
+            && ax.exceeds_velocity(peak)
         {
             seen.velocity_warned[a] = true;
             diags.push(clip_warning(block(k + 1), name, "velocity", peak.abs(), ax.vel_max_mm_s, "mm/s"));
         }
         if !seen.acceleration_warned[a]
             && let Some((k, peak)) = acceleration_peak(&x, dt)
-            && peak.abs() > ax.acc_max_mm_s2 * (1.0 + LIMIT_MARGIN)
+            && ax.exceeds_acceleration(peak)
         {
             seen.acceleration_warned[a] = true;
             diags.push(clip_warning(block(k), name, "acceleration", peak.abs(), ax.acc_max_mm_s2, "mm/s^2"));
@@ -152,31 +151,18 @@ pub fn check_section(
     diags
 }
 
-/// The largest first difference of `x` over `dt` (the velocity of period k, ending at sample
-/// k + 1) and its k.
-fn velocity_peak(x: &[f64], dt: f64) -> Option<(usize, f64)> {
-    peak_of(|k| (x[k + 1] - x[k]) / dt, x.len().saturating_sub(1))
-}
-
-/// The largest second difference of `x` over `dt^2`, at rest before and after `x` (the step
-/// into its first period counts), and its sample.
-fn acceleration_peak(x: &[f64], dt: f64) -> Option<(usize, f64)> {
-    let rest = |k: usize| x[k.saturating_sub(1).min(x.len() - 1)];
-    peak_of(|k| (rest(k + 2) - 2.0 * rest(k + 1) + rest(k)) / (dt * dt), x.len())
-}
-
 /// The first of the velocity and acceleration limits that `x` exceeds: (sample, what, peak,
 /// limit, unit).
-fn beyond_limits(x: &[f64], dt: f64, vel: f64, acc: f64) -> Option<(usize, &'static str, f64, f64, &'static str)> {
+fn beyond_limits(x: &[f64], dt: f64, ax: &AxisProfile) -> Option<(usize, &'static str, f64, f64, &'static str)> {
     if let Some((k, peak)) = velocity_peak(x, dt)
-        && peak.abs() > vel * (1.0 + LIMIT_MARGIN)
+        && ax.exceeds_velocity(peak)
     {
-        return Some((k + 1, "velocity", peak.abs(), vel, "mm/s"));
+        return Some((k + 1, "velocity", peak.abs(), ax.vel_max_mm_s, "mm/s"));
     }
     if let Some((k, peak)) = acceleration_peak(x, dt)
-        && peak.abs() > acc * (1.0 + LIMIT_MARGIN)
+        && ax.exceeds_acceleration(peak)
     {
-        return Some((k, "acceleration", peak.abs(), acc, "mm/s^2"));
+        return Some((k, "acceleration", peak.abs(), ax.acc_max_mm_s2, "mm/s^2"));
     }
     None
 }
@@ -194,14 +180,6 @@ fn central_velocity(x: &[f64], k: usize, dt: f64) -> f64 {
     let at = |i: isize| x[i.clamp(0, x.len() as isize - 1) as usize];
     let k = k as isize;
     (at(k + 1) - at(k - 1)) / (2.0 * dt)
-}
-
-/// The index in `0..n` where `f` is largest in magnitude, and its value there.
-fn peak_of(f: impl Fn(usize) -> f64, n: usize) -> Option<(usize, f64)> {
-    (0..n).map(|k| (k, f(k))).fold(None, |best, (k, v)| match best {
-        Some((_, b)) if f64::abs(b) >= v.abs() => best,
-        _ => Some((k, v)),
-    })
 }
 
 fn clip_warning(span: Span, axis: char, what: &str, peak: f64, limit: f64, unit: &str) -> Diagnostic {

@@ -10,7 +10,7 @@ pub use svg::svg;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::machine::Profile;
+use crate::machine::{Profile, limits};
 use crate::plan::Trajectory;
 use crate::servo;
 use crate::{AXES, AXIS_NAMES};
@@ -278,14 +278,11 @@ impl<'p> Builder<'p> {
                     best = Some((d.abs(), k));
                 }
                 fig.dev.add(d, || at(k));
-                if k >= 1 {
-                    fig.vel_peak = fig.vel_peak.max(((command[k] - command[k - 1]) / dt).abs());
-                }
-                if k >= 2 {
-                    let acc = (command[k] - 2.0 * command[k - 1] + command[k - 2]) / (dt * dt);
-                    fig.acc_peak = fig.acc_peak.max(acc.abs());
-                }
             }
+            // The peaks that post's warnings read too (from and to rest at the section's ends).
+            let peak = |p: Option<(usize, f64)>| p.map_or(0.0, |(_, v)| v.abs());
+            fig.vel_peak = fig.vel_peak.max(peak(limits::velocity_peak(&command, dt)));
+            fig.acc_peak = fig.acc_peak.max(peak(limits::acceleration_peak(&command, dt)));
             if let Some((d, k)) = best
                 && fig.corner.as_ref().is_none_or(|(bd, _)| d > *bd)
             {
@@ -318,7 +315,7 @@ impl<'p> Builder<'p> {
                 vel_max_mm_s: ax.vel_max_mm_s,
                 command_acc_peak_mm_s2: round3(acc_peak),
                 acc_max_mm_s2: ax.acc_max_mm_s2,
-                exceeds_limits: vel_peak > ax.vel_max_mm_s * 1.001 || acc_peak > ax.acc_max_mm_s2 * 1.001,
+                exceeds_limits: ax.exceeds_velocity(vel_peak) || ax.exceeds_acceleration(acc_peak),
             });
             if fig.before.is_some() {
                 report.series.push(decimate(fig.series));
