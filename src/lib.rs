@@ -20,5 +20,13 @@ pub mod syntax;
 
 /// Number of axes handled today: x, y, z (index 0, 1, 2).
 pub const AXES: usize = 3;
-/// Axis letters in index order.
+/// Axis letters in index order, as G-code writes them. The one table of axis names: the
+/// three-axis assumption lives here and in [`AXES`].
 pub const AXIS_NAMES: [char; AXES] = ['X', 'Y', 'Z'];
+/// Axis names in index order, as profiles, sensor logs and reports write them.
+pub const AXIS_KEYS: [&str; AXES] = ["x", "y", "z"];
+
+/// The index of the axis that profiles and logs call `name`.
+pub fn axis_index(name: &str) -> Option<usize> {
+    AXIS_KEYS.iter().position(|&k| k == name)
+}

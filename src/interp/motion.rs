@@ -2,6 +2,8 @@
 //! feed, or the opening of a NURBS block; and which axes the program has put at a known
 //! position, to warn of a feed move from a position the program never set.
 
+use crate::AXES;
+
 use super::arc::{ArcInput, Centre, make_arc};
 use super::spline::bezier;
 use super::state::{Effect, Interp};
@@ -79,13 +81,13 @@ impl Interp<'_> {
     }
 
     /// Warns once when a feed move moves an axis from a position the program never set.
-    pub(super) fn check_known(&mut self, span: Span, moved: [bool; 3]) {
-        if (0..3).all(|a| self.known[a] || !moved[a]) {
+    pub(super) fn check_known(&mut self, span: Span, moved: [bool; AXES]) {
+        if (0..AXES).all(|a| self.known[a] || !moved[a]) {
             return;
         }
         if !self.warned_unknown {
             self.warned_unknown = true;
-            let names: Vec<String> = (0..3)
+            let names: Vec<String> = (0..AXES)
                 .filter(|&a| !self.known[a] && moved[a])
                 .map(|a| format!("{}={}", AXIS_LETTERS[a] as char, self.pos[a] / self.scale()))
                 .collect();
@@ -100,7 +102,7 @@ impl Interp<'_> {
     }
 
     /// The axes a block moves: its axis words, and the plane's axes for arcs and splines.
-    pub(super) fn moved_axes(&self, w: &Words, motion: u32) -> [bool; 3] {
+    pub(super) fn moved_axes(&self, w: &Words, motion: u32) -> [bool; AXES] {
         let mut moved = AXIS_LETTERS.map(|l| w.has(l));
         if motion != G1 {
             let (u, v, _) = self.plane.axes();
@@ -111,7 +113,7 @@ impl Interp<'_> {
     }
 
     pub(super) fn mark_unknown(&mut self, w: &Words) {
-        let given: Vec<usize> = (0..3).filter(|&a| w.has(AXIS_LETTERS[a])).collect();
+        let given: Vec<usize> = (0..AXES).filter(|&a| w.has(AXIS_LETTERS[a])).collect();
         if given.is_empty() {
             self.known = [false; 3];
         } else {
@@ -122,7 +124,7 @@ impl Interp<'_> {
     }
 
     /// The end point of a move from the axis words, mm absolute.
-    pub(super) fn target(&self, w: &Words) -> [f64; 3] {
+    pub(super) fn target(&self, w: &Words) -> [f64; AXES] {
         let s = self.scale();
         let mut t = self.pos;
         for (a, &l) in AXIS_LETTERS.iter().enumerate() {

@@ -2,6 +2,8 @@
 //! state in LinuxCNC's order of execution. The moves themselves are in `motion.rs`, where
 //! their text goes in `place.rs`, the NURBS blocks in `nurbs.rs`.
 
+use crate::AXES;
+
 use super::place::{Pending, synced_output};
 use super::spline::NurbsBlock;
 use super::words::{AXIS_LETTERS, GROUPS, Spans, Words};
@@ -18,8 +20,8 @@ pub struct Interp<'a> {
     options: &'a Options,
     pub(super) diags: Vec<Diagnostic>,
     pub(super) items: Vec<Item>,
-    pub(super) pos: [f64; 3],
-    pub(super) known: [bool; 3],
+    pub(super) pos: [f64; AXES],
+    pub(super) known: [bool; AXES],
     pub(super) warned_unknown: bool,
     pub(super) inch: bool,
     pub(super) incremental: bool,

@@ -1,12 +1,23 @@
 //! The index of one block's words, by letter and by modal group, so that the walk looks a
 //! word up without scanning the block again.
 
+use crate::AXES;
+
 use crate::diag::Span;
 use crate::syntax::codes::{self, G80, GGroup};
 use crate::syntax::{Block, Word};
 
 pub(super) const GROUPS: usize = GGroup::NurbsEnd as usize + 1;
-pub(super) const AXIS_LETTERS: [u8; 3] = [b'X', b'Y', b'Z'];
+/// The axis letters as the parser stores them (crate::AXIS_NAMES as bytes).
+pub(super) const AXIS_LETTERS: [u8; AXES] = {
+    let mut l = [0; AXES];
+    let mut a = 0;
+    while a < AXES {
+        l[a] = crate::AXIS_NAMES[a] as u8;
+        a += 1;
+    }
+    l
+};
 
 /// The words of one block, by letter and by modal group (indices into the block's words).
 pub(super) struct Words<'b> {

@@ -13,11 +13,11 @@ mod tests;
 
 use check::{Checker, span_of};
 
-use crate::AXES;
 use crate::diag::{Diagnostic, Span};
 use crate::plan::Limits;
 use crate::servo::{AxisModel, Stribeck};
 use crate::snn::Snn;
+use crate::{AXES, axis_index};
 
 /// A validated machine profile.
 #[derive(Clone, Debug, PartialEq)]
@@ -153,15 +153,6 @@ struct RawPlant {
     fv: Spanned<f64>,
     ws: Spanned<f64>,
     encoder_mm: Spanned<f64>,
-}
-
-fn axis_index(name: &str) -> Option<usize> {
-    match name {
-        "x" => Some(0),
-        "y" => Some(1),
-        "z" => Some(2),
-        _ => None,
-    }
 }
 
 /// Reads and validates a profile. Every problem found is reported, each at its key.

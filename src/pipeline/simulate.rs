@@ -25,8 +25,7 @@ use rayon::prelude::*;
 use super::Progress;
 use super::post::{Keep, PostOptions};
 
-/// Lower-case axis names, by index.
-const NAMES: [&str; AXES] = ["x", "y", "z"];
+use crate::AXIS_KEYS as NAMES;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimulateOptions {

@@ -5,6 +5,7 @@
 
 use toml_edit::{DocumentMut, Item, Table, Value};
 
+use crate::axis_index;
 use crate::diag::{Diagnostic, Span};
 use crate::machine::Profile;
 use crate::servo::AxisModel;
@@ -87,10 +88,6 @@ pub enum TrainError {
     Axis { axis: String, message: String },
     /// The figure could not be drawn.
     Plot(String),
-}
-
-fn axis_index(name: &str) -> Option<usize> {
-    ["x", "y", "z"].iter().position(|&a| a == name)
 }
 
 /// The friction data of one axis with `model`: samples used, their derivatives, the selection.

@@ -13,7 +13,7 @@ use serde::Serialize;
 use crate::machine::{Profile, limits};
 use crate::plan::Trajectory;
 use crate::servo;
-use crate::{AXES, AXIS_NAMES};
+use crate::{AXES, AXIS_KEYS};
 
 /// One planned and reshaped section, as the report needs it.
 pub struct SectionRun<'a> {
@@ -202,7 +202,7 @@ impl<'p> Builder<'p> {
             reshaped: false,
             t0: 0.0,
             axes: std::array::from_fn(|a| AxisFigures {
-                series: Series { axis: AXIS_NAMES[a].to_ascii_lowercase().to_string(), ..Series::default() },
+                series: Series { axis: AXIS_KEYS[a].to_string(), ..Series::default() },
                 ..AxisFigures::default()
             }),
         }
@@ -396,7 +396,7 @@ fn corner_view(s: &SectionRun, k: usize, t0: f64, dt: f64) -> CornerView {
     let r4 = |v: f64| (v * 1e4).round() / 1e4;
     let m = s.trajectory.move_of_sample(k.min(s.trajectory.points.len().saturating_sub(1)));
     CornerView {
-        axes: [AXIS_NAMES[a0].to_ascii_lowercase().to_string(), AXIS_NAMES[a1].to_ascii_lowercase().to_string()],
+        axes: [AXIS_KEYS[a0].to_string(), AXIS_KEYS[a1].to_string()],
         at: round_at(At { t_s: t0 + k as f64 * dt, line: s.move_lines.get(m).copied().unwrap_or(0) }),
         path_mm: (lo..hi).map(|i| sample(&s.trajectory.points, i)).map(|p| [r4(p[a0]), r4(p[a1])]).collect(),
         command_mm: (lo..hi).map(|i| sample(s.command, i)).map(|p| [r4(p[a0]), r4(p[a1])]).collect(),
