@@ -75,3 +75,27 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     all
 }
+
+/// A warning that many jobs share gives its hint once per run, under its first job; every job
+/// keeps its own warning line.
+#[test]
+fn each_hint_once_per_run() {
+    let dir = scratch("batch-hints");
+    let out = scratch("batch-hints-out");
+    // A feed move from a position the program never set: a warning with a hint.
+    for name in ["a.nc", "b.nc", "c.nc"] {
+        write(&dir.join(name), "G21 G90\nG1 X10 F600\nM30\n");
+    }
+    let machine = format!("{ROOT}/machines/paper-test1.toml");
+    let run = Command::new(BIN)
+        .args(["batch", dir.to_str().unwrap(), "--machine", &machine, "-o", out.to_str().unwrap(), "--jobs", "2"])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(stderr.matches("warning: feed move from a position the program has not set").count(), 3, "{stderr}");
+    assert_eq!(stderr.matches("= hint: program a G0 to the start point first").count(), 1, "{stderr}");
+    assert!(stderr.find("a.nc:2:1: warning").unwrap() < stderr.find("= hint").unwrap(), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&out);
+}

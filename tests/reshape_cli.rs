@@ -227,15 +227,14 @@ fn safety_of_reshaped_commands() {
     // command jumps in velocity at the friction reversals, far beyond 3000 mm/s^2.
     let (s, out) = first_section(BUTTERFLY, &profile);
     let o = &out.sections[0];
-    let warnings = check_section(&s, &o.trajectory, o.command(), &profile, &mut SafetyState::default());
-    eprintln!("warnings of the reshaped butterfly on paper-test1:");
-    for w in &warnings {
-        eprintln!("  {}", w.message);
-    }
-    assert!(warnings.iter().all(|w| !w.is_error() && !w.message.contains("trained on")), "{warnings:#?}");
-    for axis in ["X", "Y"] {
-        let acc = format!("the reshaped command of axis {axis} peaks at acceleration ");
-        assert!(warnings.iter().any(|w| w.message.starts_with(&acc)), "{warnings:#?}");
+    // It is a figure of the job (its summary line), not a warning.
+    let mut seen = SafetyState::default();
+    let warnings = check_section(&s, &o.trajectory, o.command(), &profile, &mut seen);
+    assert!(warnings.is_empty(), "{warnings:#?}");
+    let beyond = seen.beyond_limits(&profile);
+    eprintln!("the reshaped butterfly on paper-test1 beyond the limits: {beyond:?}");
+    for axis in [0, 1] {
+        assert!(beyond.iter().any(|b| b.axis == axis && b.what == "acceleration" && b.peak > 10_000.0), "{beyond:?}");
     }
 }
 

@@ -5,14 +5,13 @@ use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use gcode_reshape::diag::render_all;
 use gcode_reshape::machine::Profile;
 use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
 use gcode_reshape::report::Report;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
-use super::{CmdResult, Failed, file_error, read_text, write_atomic};
+use super::{CmdResult, Failed, Rendered, file_error, read_text, render, write_atomic};
 use crate::PostArgs;
 
 /// File endings that `batch` takes as G-code programs.
@@ -22,7 +21,7 @@ const PROGRAM_EXTENSIONS: [&str; 4] = ["nc", "ngc", "tap", "gcode"];
 struct JobReport {
     rel: PathBuf,
     /// Rendered diagnostics (errors and warnings), printed after the bars are gone.
-    diagnostics: String,
+    diagnostics: Rendered,
     ok: bool,
     /// The job's figures (sections, cycle time, the twin's tracking error), when it ran.
     figures: Option<Report>,
@@ -82,7 +81,7 @@ pub fn run(dir: &Path, args: &PostArgs, output: &Path, jobs: Option<usize>) -> C
 
     let mut failed = 0;
     for r in &reports {
-        eprint!("{}", r.diagnostics);
+        r.diagnostics.print();
         failed += usize::from(!r.ok);
     }
     println!("{}", summary_header());
@@ -104,9 +103,9 @@ fn run_job(
 ) -> JobReport {
     let input = dir.join(rel);
     let name = input.display().to_string();
-    let fail = |diagnostics: String| JobReport { rel: rel.to_path_buf(), diagnostics, ok: false, figures: None };
+    let fail = |diagnostics: Rendered| JobReport { rel: rel.to_path_buf(), diagnostics, ok: false, figures: None };
     let Ok(src) = read_text(&input) else {
-        return fail(String::new());
+        return fail(Rendered::default());
     };
     let mut progress = |done: f64, total: f64| {
         if total > 0.0 {
@@ -124,12 +123,12 @@ fn run_job(
                 .and_then(|_| write_atomic(&target, out.text.as_bytes()));
             JobReport {
                 rel: rel.to_path_buf(),
-                diagnostics: render_all(&name, &src, &out.warnings),
+                diagnostics: render(&name, &src, &out.warnings),
                 ok: written.is_ok(),
                 figures: out.figures,
             }
         }
-        Err(diags) => fail(render_all(&name, &src, &diags)),
+        Err(diags) => fail(render(&name, &src, &diags)),
     }
 }
 
@@ -137,18 +136,20 @@ const JOB_WIDTH: usize = 40;
 
 fn summary_header() -> String {
     format!(
-        "{:<JOB_WIDTH$} {:>8} {:>12} {:>11} {:>11} status",
-        "job", "sections", "cycle (s)", "before (um)", "after (um)"
+        "{:<JOB_WIDTH$} {:>8} {:>12} {:>11} {:>11} {:>13} status",
+        "job", "sections", "cycle (s)", "before (um)", "after (um)", "beyond limits"
     )
 }
 
 /// One job of the summary: relative path first and status last (scripts rely on both); the
 /// tracking errors are the largest over the axes of the twin's runs of the planned trajectory
-/// (before) and of the written command (after), "-" where the profile has no `plant`.
+/// (before) and of the written command (after), "-" where the profile has no `plant`; the axes
+/// whose command goes beyond their velocity or acceleration limits (a controller that enforces
+/// its own would clip it), "-" for none.
 fn summary_line(r: &JobReport) -> String {
     let status = if r.ok { "ok" } else { "FAILED" };
     let dash = || "-".to_string();
-    let (sections, cycle, before, after) = match (&r.figures, r.ok) {
+    let (sections, cycle, before, after, beyond) = match (&r.figures, r.ok) {
         (Some(f), true) => {
             let worst = |pick: fn(&gcode_reshape::report::AxisReport) -> Option<f64>| {
                 f.axes.iter().filter_map(pick).reduce(f64::max).map_or_else(dash, |v| format!("{v:.1}"))
@@ -158,11 +159,14 @@ fn summary_line(r: &JobReport) -> String {
                 format!("{:.3}", f.cycle_time_s),
                 worst(|a| a.before.map(|e| e.max_um)),
                 worst(|a| a.after.map(|e| e.max_um)),
+                Some(f.axes.iter().filter(|a| a.exceeds_limits).map(|a| a.axis.to_uppercase()).collect::<String>())
+                    .filter(|s| !s.is_empty())
+                    .unwrap_or_else(dash),
             )
         }
-        _ => (dash(), dash(), dash(), dash()),
+        _ => (dash(), dash(), dash(), dash(), dash()),
     };
-    format!("{:<JOB_WIDTH$} {sections:>8} {cycle:>12} {before:>11} {after:>11} {status}", r.rel.display())
+    format!("{:<JOB_WIDTH$} {sections:>8} {cycle:>12} {before:>11} {after:>11} {beyond:>13} {status}", r.rel.display())
 }
 
 /// Every program file under `dir`, as paths relative to `root`. Links are not followed.

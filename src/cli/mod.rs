@@ -7,8 +7,10 @@ pub mod post;
 pub mod simulate;
 pub mod train;
 
+use std::collections::BTreeSet;
 use std::io::{IsTerminal as _, Write as _};
 use std::path::Path;
+use std::sync::Mutex;
 use std::time::Duration;
 
 use gcode_reshape::diag::{self, Diagnostic};
@@ -27,10 +29,43 @@ pub type CmdResult = Result<(), Failed>;
 
 /// Prints diagnostics of `file` (whose text is `src`) to stderr.
 pub fn print_diags(file: &Path, src: &str, diags: &[Diagnostic]) {
-    if diags.is_empty() {
-        return;
+    render(&file.display().to_string(), src, diags).print();
+}
+
+/// Diagnostics rendered to be printed later, in order (batch renders in parallel): each one's
+/// line with its hints.
+#[derive(Debug, Default)]
+pub struct Rendered(Vec<(String, Vec<String>)>);
+
+/// Renders `diags` of `file` (text `src`).
+pub fn render(file: &str, src: &str, diags: &[Diagnostic]) -> Rendered {
+    let bare: Vec<Diagnostic> = diags.iter().map(|d| Diagnostic { hints: Vec::new(), ..d.clone() }).collect();
+    let text = diag::render_all(file, src, &bare);
+    let lines: Vec<&str> = text.split_inclusive('\n').collect();
+    if lines.len() != diags.len() {
+        // A message of several lines: printed whole, hints and all.
+        return Rendered(vec![(diag::render_all(file, src, diags), Vec::new())]);
     }
-    eprint!("{}", diag::render_all(&file.display().to_string(), src, diags));
+    Rendered(lines.iter().zip(diags).map(|(l, d)| (l.to_string(), d.hints.clone())).collect())
+}
+
+impl Rendered {
+    /// To stderr; each hint only the first time this run prints it (the warnings that many
+    /// jobs share would otherwise repeat the same advice).
+    pub fn print(&self) {
+        static SHOWN: Mutex<BTreeSet<String>> = Mutex::new(BTreeSet::new());
+        let mut shown = SHOWN.lock().unwrap_or_else(|e| e.into_inner());
+        let mut out = String::new();
+        for (line, hints) in &self.0 {
+            out.push_str(line);
+            for h in hints {
+                if shown.insert(h.clone()) {
+                    out.push_str(&format!("  = hint: {h}\n"));
+                }
+            }
+        }
+        eprint!("{out}");
+    }
 }
 
 /// A one-line error about a file as a whole (cannot read, cannot write).

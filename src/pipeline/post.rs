@@ -69,6 +69,8 @@ pub struct Summary {
     /// Per axis, the largest tracking error over the job that the reshaper's model predicts,
     /// unshaped and reshaped: where the axis was reshaped.
     pub predicted: [Option<Prediction>; AXES],
+    /// Where the reshaped command exceeds an axis's velocity or acceleration limit.
+    pub beyond_limits: Vec<super::safety::BeyondLimit>,
 }
 
 impl Summary {
@@ -94,6 +96,17 @@ impl Summary {
                 let model = if friction { "trained model" } else { "model without friction" };
                 line.push_str(&format!("; predicted tracking error ({model}): {}", predicted.join(", ")));
             }
+        }
+        if !self.beyond_limits.is_empty() {
+            let beyond: Vec<String> = self
+                .beyond_limits
+                .iter()
+                .map(|b| format!("{} {} {:.1} {} (limit {:.1})", AXIS_NAMES[b.axis], b.what, b.peak, b.unit, b.limit))
+                .collect();
+            line.push_str(&format!(
+                "; the command goes beyond the axis limits (a controller that enforces its own would clip it): {}",
+                beyond.join(", ")
+            ));
         }
         line
     }
@@ -274,6 +287,7 @@ pub fn post_with(
         return Err(diags);
     }
     progress(done, done);
+    summary.beyond_limits = safety.beyond_limits(profile);
     Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish), summary })
 }
 

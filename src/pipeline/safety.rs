@@ -1,6 +1,7 @@
 //! Safety checks of a section's written command against the machine: its travel (an error:
 //! nothing is written), the speeds the friction network was trained on, and the controller's
-//! own velocity and acceleration limits (warnings). Pure functions, called per section.
+//! own velocity and acceleration limits (G93 blocks: warnings; the reshaped command's peaks: a
+//! figure of the job). Pure functions, called per section.
 
 use crate::diag::{Diagnostic, Span};
 use crate::interp::{Feed, Section};
@@ -23,8 +24,11 @@ pub struct SafetyState {
     /// checked on its own.
     reshaped: bool,
     range_warned: [bool; AXES],
-    velocity_warned: [bool; AXES],
-    acceleration_warned: [bool; AXES],
+    /// The reshaped command's largest |velocity| and |acceleration| per axis so far (a figure
+    /// of the job's summary where it exceeds the axis's limits, not a warning: nearly every
+    /// reshaped job has it).
+    vel_peak: [f64; AXES],
+    acc_peak: [f64; AXES],
     /// Inverse-time (G93) blocks beyond an axis's velocity or acceleration limit.
     timed_warned: [bool; AXES],
 }
@@ -43,10 +47,42 @@ impl SafetyState {
             uses_friction: uses_friction && reshaped,
             reshaped,
             range_warned: [false; AXES],
-            velocity_warned: [false; AXES],
-            acceleration_warned: [false; AXES],
+            vel_peak: [0.0; AXES],
+            acc_peak: [0.0; AXES],
             timed_warned: [false; AXES],
         }
+    }
+}
+
+/// A reshaped command's peak beyond an axis's limit, over a job.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BeyondLimit {
+    pub axis: usize,
+    /// "velocity" or "acceleration".
+    pub what: &'static str,
+    pub peak: f64,
+    pub limit: f64,
+    pub unit: &'static str,
+}
+
+impl SafetyState {
+    /// Where the reshaped command of the job so far exceeds an axis's velocity or acceleration
+    /// limit (a controller that enforces its own limits would clip it and lose the
+    /// compensation there), in axis order.
+    pub fn beyond_limits(&self, profile: &Profile) -> Vec<BeyondLimit> {
+        let mut out = Vec::new();
+        for (axis, ax) in profile.axes.iter().enumerate() {
+            let Some(ax) = ax else { continue };
+            if ax.exceeds_velocity(self.vel_peak[axis]) {
+                let (peak, limit) = (self.vel_peak[axis], ax.vel_max_mm_s);
+                out.push(BeyondLimit { axis, what: "velocity", peak, limit, unit: "mm/s" });
+            }
+            if ax.exceeds_acceleration(self.acc_peak[axis]) {
+                let (peak, limit) = (self.acc_peak[axis], ax.acc_max_mm_s2);
+                out.push(BeyondLimit { axis, what: "acceleration", peak, limit, unit: "mm/s^2" });
+            }
+        }
+        out
     }
 }
 
@@ -60,8 +96,9 @@ impl Default for SafetyState {
 /// Checks one section's command (the samples written, the reshaped X or the trajectory itself
 /// under `--no-reshape`) against the profile: an error per axis whose command leaves its
 /// `travel_mm`; once per job and axis, a warning where the desired speeds leave the omega range
-/// of the trained friction and where the command's peak velocity or acceleration exceeds the
-/// axis's limits. Each diagnostic names the block (the span of the move) where it happens.
+/// of the trained friction and where G93 blocks ask for more than the axis's limits. Each
+/// diagnostic names the block (the span of the move) where it happens. The reshaped command's
+/// peaks are kept in `seen` ([`SafetyState::beyond_limits`]) for the job's summary.
 pub fn check_section(
     section: &Section,
     trajectory: &Trajectory,
@@ -133,19 +170,11 @@ pub fn check_section(
         if !seen.reshaped {
             continue;
         }
-        if !seen.velocity_warned[a]
-            && let Some((k, peak)) = velocity_peak(&x, dt)
-            && ax.exceeds_velocity(peak)
-        {
-            seen.velocity_warned[a] = true;
-            diags.push(clip_warning(block(k + 1), name, "velocity", peak.abs(), ax.vel_max_mm_s, "mm/s"));
+        if let Some((_, v)) = velocity_peak(&x, dt) {
+            seen.vel_peak[a] = seen.vel_peak[a].max(v.abs());
         }
-        if !seen.acceleration_warned[a]
-            && let Some((k, peak)) = acceleration_peak(&x, dt)
-            && ax.exceeds_acceleration(peak)
-        {
-            seen.acceleration_warned[a] = true;
-            diags.push(clip_warning(block(k), name, "acceleration", peak.abs(), ax.acc_max_mm_s2, "mm/s^2"));
+        if let Some((_, acc)) = acceleration_peak(&x, dt) {
+            seen.acc_peak[a] = seen.acc_peak[a].max(acc.abs());
         }
     }
     diags
@@ -180,20 +209,6 @@ fn central_velocity(x: &[f64], k: usize, dt: f64) -> f64 {
     let at = |i: isize| x[i.clamp(0, x.len() as isize - 1) as usize];
     let k = k as isize;
     (at(k + 1) - at(k - 1)) / (2.0 * dt)
-}
-
-fn clip_warning(span: Span, axis: char, what: &str, peak: f64, limit: f64, unit: &str) -> Diagnostic {
-    Diagnostic::warning(
-        span,
-        format!(
-            "the reshaped command of axis {axis} peaks at {what} {peak:.1} {unit}, above the axis's {limit:.1} {unit}: \
-             a controller that enforces its own limits would clip it and lose the compensation"
-        ),
-    )
-    .with_hint(format!(
-        "the compensation steps the command's velocity at friction reversals; run dense G93 programs with the \
-         controller's own {what} limit above this peak (or off)"
-    ))
 }
 
 /// An error when an axis's command leaves its travel: at the block of the largest excess.
@@ -350,35 +365,32 @@ mod tests {
     }
 
     #[test]
-    fn a_command_beyond_the_axis_limits_warns_that_a_controller_would_clip_it() {
+    fn a_command_beyond_the_axis_limits_is_a_figure_of_the_job() {
         // A step of 10 um at sample 100 (block 0) adds 10 mm/s to the peak 78.5 mm/s there,
-        // and +-10000 mm/s^2 around it.
+        // and +-10000 mm/s^2 around it: no warning, the job's figures.
         let step = |k: usize| if k >= 100 { 0.01 } else { 0.0 };
         let slow = |p: &mut Profile| p.axes[0].as_mut().unwrap().vel_max_mm_s = 80.0;
         let mut seen = SafetyState::default();
-        check(
-            &[0.0, 10.0, 12.0],
-            200,
-            step,
-            slow,
-            &mut seen,
-            &[
-                "warning@0: the reshaped command of axis X peaks at velocity 88.5 mm/s, above the axis's 80.0 mm/s",
-                "warning@0: the reshaped command of axis X peaks at acceleration 100",
-            ],
-        );
         check(&[0.0, 10.0, 12.0], 200, step, slow, &mut seen, &[]);
+        let mut profile = machine::load(PROFILE).unwrap();
+        slow(&mut profile);
+        let beyond = seen.beyond_limits(&profile);
+        let text: Vec<String> = beyond.iter().map(|b| format!("{} {:.1} {}", b.what, b.peak, b.limit)).collect();
+        assert_eq!(text.len(), 2, "{text:?}");
+        assert_eq!(text[0], "velocity 88.5 80");
+        assert!(text[1].starts_with("acceleration 100"), "{text:?}");
         // A command that leaves its start point with a step of 5 um more than the path (0.6 um):
         // 5617 mm/s^2 from rest.
         let lead = |k: usize| if k >= 1 { 0.005 } else { 0.0 };
-        check(
-            &[0.0, 10.0],
-            200,
-            lead,
-            |_| {},
-            &mut SafetyState::default(),
-            &["warning@0: the reshaped command of axis X peaks at acceleration 5616.8 mm/s^2"],
-        );
+        let mut seen = SafetyState::default();
+        check(&[0.0, 10.0], 200, lead, |_| {}, &mut seen, &[]);
+        let beyond = seen.beyond_limits(&machine::load(PROFILE).unwrap());
+        assert_eq!(beyond.len(), 1);
+        assert_eq!(format!("{:.1}", beyond[0].peak), "5616.8");
+        // The planned trajectory itself (--no-reshape) is not a reshaped command.
+        let mut plain = SafetyState::job(false, false);
+        check(&[0.0, 10.0], 200, lead, |_| {}, &mut plain, &[]);
+        assert!(plain.beyond_limits(&machine::load(PROFILE).unwrap()).is_empty());
     }
 
     #[test]
@@ -404,10 +416,14 @@ mod tests {
             got[0]
         );
         assert!(run(&s, &mut seen).is_empty(), "once per axis per job");
-        // Reshaped, the command is checked too (here it is the plan itself, so it warns again).
-        let got = run(&s, &mut SafetyState::job(true, false));
-        assert_eq!(got.len(), 3, "{got:#?}");
-        assert!(got[1].starts_with("the reshaped command of axis X peaks at velocity 782.2"));
+        // Reshaped, the command's peaks are the job's figures too (here it is the plan itself).
+        let mut reshaped = SafetyState::job(true, false);
+        let got = run(&s, &mut reshaped);
+        assert_eq!(got.len(), 1, "{got:#?}");
+        let beyond = reshaped.beyond_limits(&profile);
+        assert_eq!((beyond[0].what, format!("{:.1}", beyond[0].peak)), ("velocity", "782.2".to_string()));
+        // Not reshaped: the plan is not called a reshaped command.
+        assert!(seen.beyond_limits(&profile).is_empty());
     }
 
     #[test]
