@@ -222,20 +222,44 @@ fn shape<F: Friction + ?Sized>(
     }
     let tail = cmd.len() - n;
     let predicted = opts.predict.then(|| {
-        let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
-        // The desired position holds its end after the motion, as long as either command runs.
-        let error = |c: &[f64]| {
-            let pos = crate::servo::run_with(m, f, c, dt, substeps).pos;
-            pos.iter().enumerate().fold(0.0f64, |e, (k, p)| e.max((xd.get(k).unwrap_or(&x_end) - p).abs()))
-        };
-        let mut unshaped = xd.to_vec();
-        unshaped.resize(cmd.len(), x_end);
         // The exact method's iteration has run the model on its command already: its residual
         // at the samples is the prediction (the landing and the tail only meet the end point).
-        let reshaped_mm = if method == Method::Exact { refinement.residual_mm } else { error(&cmd) };
-        Prediction { unshaped_mm: error(&unshaped), reshaped_mm }
+        let reshaped_mm =
+            if method == Method::Exact { refinement.residual_mm } else { model_error(xd, x_end, &cmd, dt, m, f, opts) };
+        // The unshaped figure is [`predict_unshaped`]'s, run beside the reshaping.
+        Prediction { unshaped_mm: 0.0, reshaped_mm }
     });
     Reshaped { cmd, tail, refinement, predicted }
+}
+
+/// The largest |x - x_model| when the model runs `cmd` (the desired position holds `x_end`
+/// after `x`), mm.
+fn model_error<F: Friction + ?Sized>(
+    x: &[f64],
+    x_end: f64,
+    cmd: &[f64],
+    dt: f64,
+    m: &AxisModel,
+    f: &F,
+    opts: &Options,
+) -> f64 {
+    let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
+    let pos = crate::servo::run_with(m, f, cmd, dt, substeps).pos;
+    pos.iter().enumerate().fold(0.0f64, |e, (k, p)| e.max((x.get(k).unwrap_or(&x_end) - p).abs()))
+}
+
+/// The tracking error the reshaper's model predicts for the desired samples `x` run as they
+/// stand (unshaped), mm: independent of the reshaping, so it runs beside it.
+pub fn predict_unshaped(x: &[f64], dt: f64, drive: &AxisDrive, opts: &Options) -> f64 {
+    let (m, f) = (&drive.model, drive.friction);
+    let Some(&x_end) = x.last() else { return 0.0 };
+    if x.len() >= TABULATE_FROM {
+        let omega_max = kin::velocities(x, dt).iter().fold(0.0f64, |a, v| a.max(v.abs())) / m.rg;
+        let table = table::Table::new(f, 1.02 * omega_max + 50.0);
+        model_error(x, x_end, x, dt, m, &table, opts)
+    } else {
+        model_error(x, x_end, x, dt, m, f, opts)
+    }
 }
 
 /// Reshapes every axis that has a drive; the others are copied. All axes are padded with
@@ -260,21 +284,30 @@ pub fn reshape_section_with(
 ) -> (Vec<[f64; AXES]>, [Option<Prediction>; AXES]) {
     use rayon::prelude::*;
     // The axes are independent: in parallel (the result does not depend on the scheduling).
-    let cols: Vec<(Vec<f64>, Option<Prediction>)> = (0..AXES)
+    // The unshaped predictions are tasks of their own: three axes on two cores leave a core
+    // idle for a third of the reshaping, which they fill.
+    let tasks = if opts.predict { 2 * AXES } else { AXES };
+    let mut done: Vec<(Vec<f64>, Option<Prediction>, f64)> = (0..tasks)
         .into_par_iter()
-        .map(|a| {
+        .map(|j| {
+            let a = j % AXES;
             let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
-            match &drives[a] {
-                Some(d) => {
+            match (&drives[a], j < AXES) {
+                (Some(d), true) => {
                     let r = reshape_axis_with(&x, dt, d, method, opts);
-                    (r.cmd, r.predicted)
+                    (r.cmd, r.predicted, 0.0)
                 }
-                None => (x, None),
+                (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts)),
+                (None, true) => (x, None, 0.0),
+                (None, false) => (Vec::new(), None, 0.0),
             }
         })
         .collect();
-    let predicted = std::array::from_fn(|a| cols[a].1);
-    let cols: Vec<Vec<f64>> = cols.into_iter().map(|c| c.0).collect();
+    let unshaped: Vec<f64> = done.drain(AXES..).map(|d| d.2).collect();
+    let predicted = std::array::from_fn(|a| {
+        done[a].1.map(|p| Prediction { unshaped_mm: unshaped.get(a).copied().unwrap_or(0.0), ..p })
+    });
+    let cols: Vec<Vec<f64>> = done.into_iter().map(|c| c.0).collect();
     (merge_axes(&cols), predicted)
 }
 
