@@ -71,9 +71,9 @@ pub struct Options {
     pub settle_mm: f64,
     /// Longest tail, s.
     pub max_tail_s: f64,
-    /// Also predict the tracking error of the unshaped and the reshaped command with the
-    /// reshaper's own model ([`Reshaped::predicted`]): one more model run (two for the paper's
-    /// method).
+    /// Also predict the tracking error of the reshaped command with the reshaper's own model
+    /// ([`Reshaped::predicted_mm`]; a model run more for the paper's method) and, in
+    /// [`reshape_section_with`], of the unshaped one.
     pub predict: bool,
 }
 
@@ -108,8 +108,9 @@ pub struct Reshaped {
     pub tail: usize,
     /// What the exact method's iteration reached (default for the paper's method).
     pub refinement: Refinement,
-    /// With [`Options::predict`]: what the model predicts.
-    pub predicted: Option<Prediction>,
+    /// With [`Options::predict`]: the tracking error the model predicts for the reshaped
+    /// command, mm (the unshaped one is [`predict_unshaped`]'s).
+    pub predicted_mm: Option<f64>,
 }
 
 /// The tracking error that the reshaper's own model (the profile's dynamics and the friction it
@@ -221,15 +222,12 @@ fn shape<F: Friction + ?Sized>(
         cmd.resize(n, x_end);
     }
     let tail = cmd.len() - n;
-    let predicted = opts.predict.then(|| {
-        // The exact method's iteration has run the model on its command already: its residual
-        // at the samples is the prediction (the landing and the tail only meet the end point).
-        let reshaped_mm =
-            if method == Method::Exact { refinement.residual_mm } else { model_error(xd, x_end, &cmd, dt, m, f, opts) };
-        // The unshaped figure is [`predict_unshaped`]'s, run beside the reshaping.
-        Prediction { unshaped_mm: 0.0, reshaped_mm }
+    // The exact method's iteration has run the model on its command already: its residual at
+    // the samples is the prediction (the landing and the tail only meet the end point).
+    let predicted_mm = opts.predict.then(|| {
+        if method == Method::Exact { refinement.residual_mm } else { model_error(xd, x_end, &cmd, dt, m, f, opts) }
     });
-    Reshaped { cmd, tail, refinement, predicted }
+    Reshaped { cmd, tail, refinement, predicted_mm }
 }
 
 /// The largest |x - x_model| when the model runs `cmd` (the desired position holds `x_end`
@@ -287,7 +285,7 @@ pub fn reshape_section_with(
     // The unshaped predictions are tasks of their own: three axes on two cores leave a core
     // idle for a third of the reshaping, which they fill.
     let tasks = if opts.predict { 2 * AXES } else { AXES };
-    let mut done: Vec<(Vec<f64>, Option<Prediction>, f64)> = (0..tasks)
+    let mut done: Vec<(Vec<f64>, Option<f64>, f64)> = (0..tasks)
         .into_par_iter()
         .map(|j| {
             let a = j % AXES;
@@ -295,7 +293,7 @@ pub fn reshape_section_with(
             match (&drives[a], j < AXES) {
                 (Some(d), true) => {
                     let r = reshape_axis_with(&x, dt, d, method, opts);
-                    (r.cmd, r.predicted, 0.0)
+                    (r.cmd, r.predicted_mm, 0.0)
                 }
                 (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts)),
                 (None, true) => (x, None, 0.0),
@@ -305,7 +303,7 @@ pub fn reshape_section_with(
         .collect();
     let unshaped: Vec<f64> = done.drain(AXES..).map(|d| d.2).collect();
     let predicted = std::array::from_fn(|a| {
-        done[a].1.map(|p| Prediction { unshaped_mm: unshaped.get(a).copied().unwrap_or(0.0), ..p })
+        done[a].1.map(|reshaped_mm| Prediction { unshaped_mm: unshaped.get(a).copied().unwrap_or(0.0), reshaped_mm })
     });
     let cols: Vec<Vec<f64>> = done.into_iter().map(|c| c.0).collect();
     (merge_axes(&cols), predicted)
