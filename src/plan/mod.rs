@@ -1,6 +1,8 @@
 //! `Section` -> `Trajectory`: a feedrate-limited, near time-optimal motion sampled at the
 //! interpolation period, from rest at the section's start to rest at its end.
 
+mod corner;
+mod grid;
 mod jerk;
 mod path;
 mod sample;
@@ -80,12 +82,12 @@ pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Di
         let last = traj.points[traj.points.len() - 1];
         let start = Vec3::new(last[0], last[1], last[2]);
         let run = if timed {
-            let path = path::build(moves, limits, false, true);
+            let path = grid::build(moves, limits, false, true);
             sample::sample_timed(&path, moves, limits.period_s, start)
         } else {
             let jerk = limits.jerk_max_mm_s3.iter().any(Option::is_some);
             // The jerk-limited planner works on slices of the grid: built in one piece.
-            let path = path::build(moves, limits, true, !jerk);
+            let path = grid::build(moves, limits, true, !jerk);
             let end = moves.last().map_or(start, |m| m.curve.end_point());
             if jerk {
                 jerk::sample_limited(&path, limits, start, end).ok_or_else(|| {

@@ -5,7 +5,8 @@
 //! (u, du/ds, d2u/ds2 at the grid nodes), so every sample lies on the exact curve and its
 //! place along it is right to well under a nanometre (the second differences see 4 e / T^2).
 
-use super::path::{Grid, Node, Path};
+use super::grid::Grid;
+use super::path::{Node, Path};
 use super::topp::Profile;
 use crate::AXES;
 use crate::geometry::Vec3;

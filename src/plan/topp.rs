@@ -7,7 +7,8 @@
 //! is bounded exactly at both ends of every interval, the end's v being v_i + 2 ds sddot, so the
 //! constraints are linear in (sddot, v_i) and each is a band sddot in [-c + d v, c + d v].
 
-use super::path::{ACC_MARGIN, Grid, Node};
+use super::grid::Grid;
+use super::path::{ACC_MARGIN, Node};
 use crate::AXES;
 
 /// The profile: v at every node (sddot on every interval follows from it, [`Profile::acc`]).
