@@ -5,24 +5,15 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use gcode_reshape::diag::Span;
 use gcode_reshape::geometry::{Curve, Line, Vec3};
-use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
-use gcode_reshape::plan::plan_section;
+use gcode_reshape::interp::{Feed, Move};
+use gcode_reshape::plan::plan;
 
 #[path = "../tests/planner/butterfly.rs"]
 mod butterfly;
 
 use butterfly::paper_limits as limits;
 
-fn section(moves: Vec<Move>) -> Section {
-    Section {
-        start: moves[0].curve.start_point(),
-        moves,
-        inline: Vec::new(),
-        output: OutputMode { inch: false, incremental: false, inverse_time: false, feed: None },
-    }
-}
-
-fn raster() -> Section {
+fn raster() -> Vec<Move> {
     let mut pts = Vec::new();
     for r in 0..20 {
         let y = r as f64 * 0.5;
@@ -32,37 +23,37 @@ fn raster() -> Section {
             pts.push(Vec3::new(x, y, 0.5 * (x * 0.3).sin() * (y * 0.2).cos()));
         }
     }
-    let moves = pts
-        .windows(2)
+    pts.windows(2)
         .map(|w| Move {
             curve: Curve::Line(Line { p0: w[0], p1: w[1] }),
             feed: Feed::Rate { mm_s: 150.0 },
             line: 1,
             span: Span::default(),
         })
-        .collect();
-    section(moves)
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {
     let cases = [
         (
             "plan/butterfly",
-            section(vec![Move {
+            vec![Move {
                 curve: Curve::Nurbs(butterfly::nurbs()),
                 feed: Feed::Rate { mm_s: 150.0 },
                 line: 1,
                 span: Span::default(),
-            }]),
+            }],
             limits(0.0),
         ),
         ("plan/raster-0.1mm-blended", raster(), limits(0.01)),
     ];
-    for (name, s, l) in &cases {
-        let n = plan_section(s, l).expect("plans").points.len();
+    for (name, moves, l) in &cases {
+        // Each case starts where its first move starts.
+        let start = moves[0].curve.start_point();
+        let n = plan(start, moves, l).expect("plans").points.len();
         let mut g = c.benchmark_group(*name);
         g.throughput(Throughput::Elements(n as u64));
-        g.bench_function("samples", |b| b.iter(|| plan_section(std::hint::black_box(s), l).unwrap()));
+        g.bench_function("samples", |b| b.iter(|| plan(start, std::hint::black_box(moves), l).unwrap()));
         g.finish();
     }
 }

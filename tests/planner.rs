@@ -17,7 +17,7 @@ use gcode_reshape::AXES;
 use gcode_reshape::diag::Span;
 use gcode_reshape::geometry::{Arc, Curve, Line, Plane, Vec3};
 use gcode_reshape::interp::{Feed, Move};
-use gcode_reshape::plan::{Limits, Trajectory, plan_section};
+use gcode_reshape::plan::{Limits, Trajectory, plan, plan_section};
 
 fn mv(curve: Curve, feed: Feed) -> Move {
     Move { curve, feed, line: 1, span: Span::default() }
@@ -88,7 +88,7 @@ fn butterfly_is_near_time_optimal_and_within_limits() {
     let l = paper_limits(0.0);
     let curve = Curve::Nurbs(butterfly::nurbs());
     let s = section(vec![mv(curve.clone(), Feed::Rate { mm_s: 150.0 })]);
-    let t = plan_section(&s, &l).unwrap();
+    let t = plan(s.start, &s.moves, &l).unwrap();
     let time = (t.points.len() - 1) as f64 * t.period_s;
     eprintln!("butterfly: {time:.3} s against the time-optimal 3.094 s, limits {:?}", limit_ratios(&t, &l, 150.0));
     assert!(time <= 3.094 * 1.05, "cycle time {time} s");
@@ -113,7 +113,8 @@ fn helix_samples_lie_on_it() {
         end: Vec3::new(15.0, 0.0, -2.0),
     };
     let curve = Curve::Arc(arc);
-    let t = plan_section(&section(vec![mv(curve.clone(), Feed::Rate { mm_s: 100.0 })]), &l).unwrap();
+    let s = section(vec![mv(curve.clone(), Feed::Rate { mm_s: 100.0 })]);
+    let t = plan(s.start, &s.moves, &l).unwrap();
     assert_limits(&t, &l, 100.0);
     assert_rest_to_rest(&t, curve.start_point(), curve.end_point());
     for p in &t.points {
@@ -131,7 +132,8 @@ fn corners_stop_exactly_without_tolerance() {
     let l = paper_limits(0.0);
     let pts =
         [Vec3::new(0.0, 0.0, 0.0), Vec3::new(10.0, 0.0, 0.0), Vec3::new(10.0, 10.0, 0.0), Vec3::new(0.0, 10.0, 0.0)];
-    let t = plan_section(&polyline(&pts, 150.0), &l).unwrap();
+    let s = polyline(&pts, 150.0);
+    let t = plan(s.start, &s.moves, &l).unwrap();
     assert_limits(&t, &l, 150.0);
     assert_rest_to_rest(&t, pts[0], pts[3]);
     for (j, c) in pts[1..].iter().enumerate() {
@@ -156,7 +158,8 @@ fn near_tangent_joins_pass_at_speed_without_tolerance() {
         let last = pts[pts.len() - 1];
         pts.push(last + Vec3::new(th.cos(), th.sin(), 0.0) * 5.0);
     }
-    let t = plan_section(&polyline(&pts, 150.0), &l).unwrap();
+    let s = polyline(&pts, 150.0);
+    let t = plan(s.start, &s.moves, &l).unwrap();
     assert_limits(&t, &l, 150.0);
     let slowest = t.points[60..t.points.len() - 60]
         .windows(2)
@@ -170,7 +173,7 @@ fn near_tangent_joins_pass_at_speed_without_tolerance() {
     let p0 = arc.start_point() - Vec3::new(10.0, 0.0, 0.0);
     let f = Feed::Rate { mm_s: 150.0 };
     let moves = vec![mv(Curve::Line(Line { p0, p1: arc.start_point() }), f), mv(arc, f)];
-    let t = plan_section(&section(moves.clone()), &l).unwrap();
+    let t = plan(moves[0].curve.start_point(), &moves, &l).unwrap();
     assert_limits(&t, &l, 150.0);
     let join = t.move_end_sample[0];
     let speed = (v(&t.points[join + 1]) - v(&t.points[join - 1])).norm() / (2.0 * t.period_s);
@@ -186,7 +189,8 @@ fn near_tangent_joins_pass_at_speed_without_tolerance() {
 fn dense_raster_is_blended_within_tolerance_and_runs_at_speed() {
     let l = paper_limits(0.01);
     let pts = raster(3, 30.0);
-    let t = plan_section(&polyline(&pts, 100.0), &l).unwrap();
+    let s = polyline(&pts, 100.0);
+    let t = plan(s.start, &s.moves, &l).unwrap();
     assert_limits(&t, &l, 100.0);
     assert_rest_to_rest(&t, pts[0], *pts.last().unwrap());
     for p in &t.points {
@@ -266,16 +270,16 @@ fn corners_with_arcs_and_splines_are_blended_within_tolerance() {
     let corners: Vec<Vec3> = moves[..moves.len() - 1].iter().map(|m| m.curve.end_point()).collect();
     // The arc1 -> arc2 join (at arc1's end) is a kink of 90 degrees, as are the others.
     assert_eq!(corners[1], arc1_end);
-    let plan = |tol: f64| {
+    let planned = |tol: f64| {
         let l = paper_limits(tol);
-        let t = plan_section(&section(moves.clone()), &l).unwrap();
+        let t = plan(moves[0].curve.start_point(), &moves, &l).unwrap();
         assert_limits(&t, &l, 100.0);
         assert_rest_to_rest(&t, Vec3::zeros(), last);
         t
     };
-    let stop = plan(0.0);
+    let stop = planned(0.0);
     let tol = 0.05;
-    let t = plan(tol);
+    let t = planned(tol);
     for p in &t.points {
         let d = distance_to_polyline(v(p), &path);
         assert!(d <= tol + 1e-6, "a sample {d} mm off the path");
@@ -369,7 +373,7 @@ fn inverse_time_blocks_keep_their_durations() {
         .windows(2)
         .map(|w| mv(Curve::Line(Line { p0: w[0], p1: w[1] }), Feed::InverseTime { duration_s: 1e-3 }))
         .collect();
-    let t = plan_section(&section(moves), &l).unwrap();
+    let t = plan(moves[0].curve.start_point(), &moves, &l).unwrap();
     assert_eq!(t.points.len(), pts.len());
     for (p, q) in t.points.iter().zip(&pts) {
         assert_eq!(v(p), *q);
@@ -383,7 +387,7 @@ fn a_move_on_a_missing_axis_is_refused() {
     l.acc_max_mm_s2[2] = 0.0;
     l.vel_max_mm_s[2] = 0.0;
     let s = polyline(&[Vec3::zeros(), Vec3::new(1.0, 0.0, 1.0)], 10.0);
-    let e = plan_section(&s, &l).unwrap_err();
+    let e = plan(s.start, &s.moves, &l).unwrap_err();
     assert!(e.message.contains("Z"), "{}", e.message);
 }
 
@@ -408,7 +412,7 @@ mod properties {
         ) {
             let l = paper_limits(if blend { 0.02 } else { 0.0 });
             let s = polyline(&pts, feed);
-            let t = plan_section(&s, &l).unwrap();
+            let t = plan(s.start, &s.moves, &l).unwrap();
             assert_limits(&t, &l, feed);
             prop_assert_eq!(v(t.points.last().unwrap()), *pts.last().unwrap());
             prop_assert!(t.move_end_sample.windows(2).all(|w| w[0] <= w[1]));
@@ -441,7 +445,7 @@ mod properties {
             let lead = Curve::Line(Line { p0: start + Vec3::new(1.0, 2.0, 0.5), p1: start });
             let s = section(vec![mv(lead, Feed::Rate { mm_s: feed }), mv(arc.clone(), Feed::Rate { mm_s: feed })]);
             let l = paper_limits(if blend { 0.02 } else { 0.0 });
-            let t = plan_section(&s, &l).unwrap();
+            let t = plan(s.start, &s.moves, &l).unwrap();
             assert_limits(&t, &l, feed);
             prop_assert_eq!(v(t.points.last().unwrap()), end);
             // Blended or not, every sample stays on the path or within the tolerance of it.

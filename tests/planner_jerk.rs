@@ -17,7 +17,7 @@ use gcode_reshape::geometry::{Arc, Curve, Line, Plane, Vec3};
 use gcode_reshape::interp::{Feed, Item, Move, Options, Section};
 use gcode_reshape::machine;
 use gcode_reshape::pipeline::front_end;
-use gcode_reshape::plan::{Limits, Trajectory, plan_section};
+use gcode_reshape::plan::{Limits, Trajectory, plan, plan_section};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -63,19 +63,19 @@ fn ratios(t: &Trajectory, l: &Limits, feed: f64) -> [f64; 4] {
     r
 }
 
-/// Plans, then checks the limits within 1%, the ends and determinism.
-fn plan_checked(s: &Section, l: &Limits, feed: f64) -> Trajectory {
-    let t = plan_section(s, l).unwrap();
+/// Plans `moves` from `start`, then checks the limits within 1%, the ends and determinism.
+fn plan_checked(start: Vec3, moves: &[Move], l: &Limits, feed: f64) -> Trajectory {
+    let t = plan(start, moves, l).unwrap();
     let r = ratios(&t, l, feed);
     assert!(r.iter().all(|&r| r <= 1.01), "ratios (vel, acc, jerk, speed) {r:?}");
-    assert_eq!(v(&t.points[0]), s.start);
-    assert_eq!(v(t.points.last().unwrap()), s.moves.last().unwrap().curve.end_point());
+    assert_eq!(v(&t.points[0]), start);
+    assert_eq!(v(t.points.last().unwrap()), moves.last().unwrap().curve.end_point());
     assert!(t.move_end_sample.windows(2).all(|w| w[0] <= w[1]));
     // The last move ends with three samples at rest (two added: see `sample_limited`).
     let n = t.points.len();
     assert_eq!(*t.move_end_sample.last().unwrap(), n - 3);
     assert!(t.points[n - 3..].iter().all(|p| p == &t.points[n - 1]));
-    assert_eq!(plan_section(s, l).unwrap(), t, "deterministic");
+    assert_eq!(plan(start, moves, l).unwrap(), t, "deterministic");
     t
 }
 
@@ -108,12 +108,12 @@ fn a_long_line_is_the_time_optimal_s_curve() {
         let mut l = butterfly::paper_limits(0.0);
         l.jerk_max_mm_s3 = [Some(jerk); AXES];
         let s = polyline(&[Vec3::zeros(), dir * 100.0], 150.0);
-        let t = plan_checked(&s, &l, 150.0);
+        let t = plan_checked(s.start, &s.moves, &l, 150.0);
         for p in &t.points {
             assert!(distance_to_polyline(v(p), &[Vec3::zeros(), dir * 100.0]) < 1e-12);
         }
         let time = seconds(&t);
-        let plain = seconds(&plan_section(&s, &butterfly::paper_limits(0.0)).unwrap());
+        let plain = seconds(&plan(s.start, &s.moves, &butterfly::paper_limits(0.0)).unwrap());
         // Along the diagonal, y's limits bind: path acceleration 3000 / 0.8, path jerk J / 0.8.
         let best = s_curve_time(100.0, 150.0, 3000.0 / dir.x.max(dir.y), jerk / dir.x.max(dir.y));
         eprintln!(
@@ -136,7 +136,8 @@ fn short_lines_and_exact_stops_keep_the_jerk_limit() {
         Vec3::new(-5.0, 2.0, 1.0),
         Vec3::new(-5.0, 2.0, 1.01),
     ];
-    let t = plan_checked(&polyline(&pts, 150.0), &l, 150.0);
+    let s = polyline(&pts, 150.0);
+    let t = plan_checked(s.start, &s.moves, &l, 150.0);
     for (j, c) in pts[1..].iter().enumerate() {
         assert!((v(&t.points[t.move_end_sample[j]]) - c).norm() < 1e-6, "move {j} ends at rest at its corner");
     }
@@ -159,7 +160,7 @@ fn feed_changes_keep_each_moves_feed() {
         mv(line(x(20.0), x(30.0)), 40.0),
         mv(line(x(30.0), x(50.0)), 120.0),
     ]);
-    let t = plan_checked(&s, &l, 150.0);
+    let t = plan_checked(s.start, &s.moves, &l, 150.0);
     // Periods inside the slow move (from the first sample after its start to the last before
     // its end) keep its feed.
     let (k0, k1) = (t.move_end_sample[0], t.move_end_sample[1]);
@@ -184,9 +185,9 @@ fn arcs_and_a_helix_keep_the_jerk_limit() {
             start: Vec3::new(15.0, 0.0, 0.0),
             end: Vec3::new(15.0, 0.0, -2.0),
         });
-        let t = plan_checked(&section(vec![mv(helix.clone(), 100.0)]), &l, 100.0);
+        let t = plan_checked(helix.start_point(), &[mv(helix.clone(), 100.0)], &l, 100.0);
         assert_on_curve(&t, &helix, 0.01);
-        let plain = seconds(&plan_section(&section(vec![mv(helix, 100.0)]), &butterfly::paper_limits(0.0)).unwrap());
+        let plain = seconds(&plan(helix.start_point(), &[mv(helix, 100.0)], &butterfly::paper_limits(0.0)).unwrap());
         eprintln!("helix, jerk {jerk:e}: {:.3} s, without jerk {plain:.3} s", seconds(&t));
         // A small arc tangent to a line, in another plane: no stop at the join.
         let r = 0.5;
@@ -202,7 +203,7 @@ fn arcs_and_a_helix_keep_the_jerk_limit() {
         });
         let lead = line(Vec3::new(-3.0, 0.0, r), Vec3::new(0.0, 0.0, r));
         let s = section(vec![mv(lead, 150.0), mv(arc.clone(), 150.0)]);
-        let t = plan_checked(&s, &l, 150.0);
+        let t = plan_checked(s.start, &s.moves, &l, 150.0);
         let k = t.move_end_sample[0];
         assert!((v(&t.points[k]) - v(&t.points[k - 1])).norm() > 1e-4, "the tangent join is passed without a stop");
     }
@@ -220,7 +221,7 @@ fn the_butterfly_keeps_the_jerk_limit_near_its_time() {
     let plain = seconds(&plan_section(nurbs, &profile_limits("paper-test1", None)).unwrap());
     for (jerk, slack) in [(1e4, 3.0), (1e5, 1.3), (1e6, 1.1)] {
         let l = profile_limits("paper-test1", Some(jerk));
-        let t = plan_checked(nurbs, &l, 150.0);
+        let t = plan_checked(nurbs.start, &nurbs.moves, &l, 150.0);
         assert_on_curve(&t, &curve, 0.01);
         let time = seconds(&t);
         eprintln!(
@@ -235,10 +236,10 @@ fn the_butterfly_keeps_the_jerk_limit_near_its_time() {
 fn a_blended_dense_raster_keeps_the_jerk_limit() {
     let pts = raster(3, 20.0);
     let s = polyline(&pts, 100.0);
-    let plain = seconds(&plan_section(&s, &profile_limits("cam-3axis", None)).unwrap());
+    let plain = seconds(&plan(s.start, &s.moves, &profile_limits("cam-3axis", None)).unwrap());
     for jerk in [1e5, 1e6] {
         let l = profile_limits("cam-3axis", Some(jerk));
-        let t = plan_checked(&s, &l, 100.0);
+        let t = plan_checked(s.start, &s.moves, &l, 100.0);
         for p in &t.points {
             let d = distance_to_polyline(v(p), &pts);
             assert!(d <= l.corner_tolerance_mm + 1e-9, "{d}");
@@ -259,7 +260,7 @@ fn timed_blocks_keep_their_durations_beside_jerk_limited_ones() {
         mv(line(x(0.0), x(5.0)), 150.0),
         Move { curve: line(x(5.0), Vec3::new(5.0, 0.2, 0.0)), feed: g93, line: 2, span: Span::default() },
     ];
-    let t = plan_section(&section(moves), &l).unwrap();
+    let t = plan(moves[0].curve.start_point(), &moves, &l).unwrap();
     let n = t.points.len();
     // The jerk-limited line ends with three samples at rest, then the two timed periods.
     assert_eq!(t.move_end_sample, vec![n - 5, n - 1]);
@@ -327,7 +328,7 @@ mod properties {
             let mut l = butterfly::paper_limits(if blend { 0.02 } else { 0.0 });
             l.jerk_max_mm_s3 = [Some(10f64.powf(log_jerk)); AXES];
             let s = polyline(&pts, feed);
-            plan_checked(&s, &l, feed);
+            plan_checked(s.start, &s.moves, &l, feed);
         }
 
         /// Arcs of any radius and sweep in any plane, joined to lines.
@@ -353,7 +354,7 @@ mod properties {
             let s = section(vec![mv(lead, feed), mv(arc, feed)]);
             let mut l = butterfly::paper_limits(0.0);
             l.jerk_max_mm_s3 = [Some(10f64.powf(log_jerk)); AXES];
-            plan_checked(&s, &l, feed);
+            plan_checked(s.start, &s.moves, &l, feed);
         }
     }
 }

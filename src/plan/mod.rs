@@ -1,5 +1,6 @@
-//! `Section` -> `Trajectory`: a feedrate-limited, near time-optimal motion sampled at the
-//! interpolation period, from rest at the section's start to rest at its end.
+//! A start point and moves (a `Section`'s) -> `Trajectory`: a feedrate-limited, near
+//! time-optimal motion sampled at the interpolation period, from rest at the start to rest at
+//! the end. `plan` is the entry; `plan_section` takes the interpreter's section.
 
 mod corner;
 mod grid;
@@ -61,24 +62,31 @@ impl Trajectory {
     }
 }
 
-/// Plans and samples one section: each run of moves under a feed rate by the time-optimal
-/// profile (from rest to rest, stopping at corners it cannot pass), each run under inverse
-/// time with its programmed block durations. Fails (with the block's span) on a move along an
-/// axis without limits or with non-finite coordinates.
+/// Plans and samples one section: [`plan`] of its start and its moves (the rest of a
+/// `Section` is for the emitter).
 pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Diagnostic> {
-    for m in &section.moves {
+    plan(section.start, &section.moves, limits)
+}
+
+/// Plans and samples `moves` from `start` (where the first one starts): each run of moves
+/// under a feed rate by the time-optimal profile (from rest to rest, stopping at corners it
+/// cannot pass), each run under inverse time with its programmed block durations. Fails (with
+/// the block's span) on a move along an axis without limits or with non-finite coordinates.
+pub fn plan(start: Vec3, moves: &[Move], limits: &Limits) -> Result<Trajectory, Diagnostic> {
+    for m in moves {
         check_move(m, limits)?;
     }
     let mut traj = Trajectory {
         period_s: limits.period_s,
-        points: vec![[section.start.x, section.start.y, section.start.z]],
-        move_end_sample: Vec::with_capacity(section.moves.len()),
+        points: vec![[start.x, start.y, start.z]],
+        move_end_sample: Vec::with_capacity(moves.len()),
     };
     let mut first = 0;
-    while first < section.moves.len() {
-        let timed = is_timed(&section.moves[first]);
-        let len = section.moves[first..].iter().take_while(|m| is_timed(m) == timed).count();
-        let moves = &section.moves[first..first + len];
+    while first < moves.len() {
+        let timed = is_timed(&moves[first]);
+        let len = moves[first..].iter().take_while(|m| is_timed(m) == timed).count();
+        // The run's moves (the loop goes on over all of them).
+        let moves = &moves[first..first + len];
         let last = traj.points[traj.points.len() - 1];
         let start = Vec3::new(last[0], last[1], last[2]);
         let run = if timed {
@@ -101,7 +109,7 @@ pub fn plan_section(section: &Section, limits: &Limits) -> Result<Trajectory, Di
         };
         let offset = traj.points.len() - 1;
         if offset == 0 && run.points.first() == traj.points.first() {
-            // The first run starts at the section's start: its samples are the trajectory's.
+            // The first run starts at `start`: its samples are the trajectory's.
             traj.points = run.points;
         } else {
             traj.points.extend_from_slice(&run.points[1..]);
@@ -159,7 +167,6 @@ fn check_move(m: &Move, limits: &Limits) -> Result<(), Diagnostic> {
 pub(crate) mod tests {
     use super::*;
     use crate::geometry::Line;
-    use crate::interp::OutputMode;
 
     /// The seed paper's limits (150 mm/s, 3000 mm/s^2 per axis, 1 ms), exact stops, no jerk.
     pub(crate) fn limits() -> Limits {
@@ -179,15 +186,13 @@ pub(crate) mod tests {
         Move { curve: Curve::Line(Line { p0, p1 }), feed, line: 1, span: Default::default() }
     }
 
-    fn plan(moves: Vec<Move>) -> Trajectory {
-        let start = moves[0].curve.start_point();
-        let output = OutputMode { inch: false, incremental: false, inverse_time: false, feed: None };
-        plan_section(&Section { start, moves, inline: Vec::new(), output }, &limits()).unwrap()
+    fn planned(moves: Vec<Move>) -> Trajectory {
+        plan(moves[0].curve.start_point(), &moves, &limits()).unwrap()
     }
 
     /// Checks the number of periods and the move ends of a plan.
     fn check(moves: Vec<Move>, periods: usize, move_ends: &[usize]) {
-        let t = plan(moves);
+        let t = planned(moves);
         assert_eq!(t.points.len() - 1, periods, "periods");
         assert_eq!(t.move_end_sample, move_ends);
     }
@@ -197,7 +202,7 @@ pub(crate) mod tests {
     #[test]
     fn a_long_line_is_a_trapezoid() {
         // L / F + F / A at the planner's margin on A: 0.6667 + 0.0503 s.
-        let t = plan(vec![line([0.0; 3], [100.0, 0.0, 0.0], R150)]);
+        let t = planned(vec![line([0.0; 3], [100.0, 0.0, 0.0], R150)]);
         let time = (t.points.len() - 1) as f64 * 1e-3;
         let ideal = 100.0 / 150.0 + 150.0 / (3000.0 * path::ACC_MARGIN);
         assert!((time - ideal).abs() < 2e-3, "{time} vs {ideal}");
@@ -213,7 +218,7 @@ pub(crate) mod tests {
     #[test]
     fn runs_of_both_kinds_follow_each_other() {
         let g93 = Feed::InverseTime { duration_s: 2e-3 };
-        let t = plan(vec![line([0.0; 3], [1.0, 0.0, 0.0], R150), line([1.0, 0.0, 0.0], [1.0, 0.2, 0.0], g93)]);
+        let t = planned(vec![line([0.0; 3], [1.0, 0.0, 0.0], R150), line([1.0, 0.0, 0.0], [1.0, 0.2, 0.0], g93)]);
         let n = t.points.len();
         assert_eq!(t.move_end_sample, vec![n - 3, n - 1]);
         assert_eq!(t.points[n - 3], [1.0, 0.0, 0.0]);
@@ -223,7 +228,7 @@ pub(crate) mod tests {
     #[test]
     fn moves_of_a_few_nanometres_still_end_at_their_end_point() {
         let (a, b) = ([1e-9, 0.0, 0.0], [2e-9, 0.0, 0.0]);
-        let t = plan(vec![line([0.0; 3], a, R150), line(a, b, R150)]);
+        let t = planned(vec![line([0.0; 3], a, R150), line(a, b, R150)]);
         assert_eq!(t.points.first().unwrap(), &[0.0; 3]);
         assert_eq!(t.points.last().unwrap(), &b);
     }
@@ -231,7 +236,7 @@ pub(crate) mod tests {
     #[test]
     fn a_move_that_goes_nowhere_ends_where_the_one_before_ends() {
         let p = [1.0, 0.0, 0.0];
-        let t = plan(vec![line([0.0; 3], p, R150), line(p, p, R150), line(p, [1.0, 1.0, 0.0], R150)]);
+        let t = planned(vec![line([0.0; 3], p, R150), line(p, p, R150), line(p, [1.0, 1.0, 0.0], R150)]);
         assert_eq!(t.move_end_sample[0], t.move_end_sample[1]);
         assert_eq!(t.points[t.move_end_sample[0]], p);
     }

@@ -1,24 +1,24 @@
-//! Helpers shared by the planner's tests (tests/planner.rs, tests/planner_jerk.rs): sections
-//! of moves, the point of a curve nearest a sample, distances to a polyline, a CAM raster.
+//! Helpers shared by the planner's tests (tests/planner.rs, tests/planner_jerk.rs): runs of
+//! moves to plan, the point of a curve nearest a sample, distances to a polyline, a CAM raster.
 
 use gcode_reshape::AXES;
 use gcode_reshape::diag::Span;
 use gcode_reshape::geometry::{Curve, Line, Vec3};
-use gcode_reshape::interp::{Feed, Move, OutputMode, Section};
+use gcode_reshape::interp::{Feed, Move};
 
-/// A section of `moves`, starting where the first one starts.
-pub fn section(moves: Vec<Move>) -> Section {
-    let start = moves[0].curve.start_point();
-    Section {
-        start,
-        moves,
-        inline: Vec::new(),
-        output: OutputMode { inch: false, incremental: false, inverse_time: false, feed: None },
-    }
+/// What `plan::plan` takes: a start point and moves (none of a `Section`'s emitter fields).
+pub struct Run {
+    pub start: Vec3,
+    pub moves: Vec<Move>,
+}
+
+/// A run of `moves`, starting where the first one starts.
+pub fn section(moves: Vec<Move>) -> Run {
+    Run { start: moves[0].curve.start_point(), moves }
 }
 
 /// Lines through `points` at `mm_s`.
-pub fn polyline(points: &[Vec3], mm_s: f64) -> Section {
+pub fn polyline(points: &[Vec3], mm_s: f64) -> Run {
     section(
         points
             .windows(2)
