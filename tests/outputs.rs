@@ -45,3 +45,20 @@ fn a_pipe_stays_a_pipe() {
     assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "the pipe was replaced by a file");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Text that is not UTF-8 is refused at the line and column of its first bad byte.
+#[test]
+fn a_non_utf8_program_is_located() {
+    let dir = std::env::temp_dir().join(format!("gcode-reshape-utf8-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("latin1.nc");
+    std::fs::write(&file, b"G21\nG0 X1 (caf\xe9)\nM30\n").unwrap();
+    let run = Command::new(BIN).arg("check").arg(&file).output().unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.starts_with(&format!("{}:2:11: error: not UTF-8 text: byte 0xE9 is not valid UTF-8", file.display())),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -77,8 +77,21 @@ pub fn file_error(file: &Path, message: impl std::fmt::Display) -> Failed {
 /// Reads a whole text file.
 pub fn read_text(path: &Path) -> Result<String, Failed> {
     let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
-    String::from_utf8(bytes)
-        .map_err(|e| file_error(path, format!("not UTF-8 text (byte {} is not valid)", e.utf8_error().valid_up_to())))
+    String::from_utf8(bytes).map_err(|e| {
+        // Located like every other diagnostic: the line and column of the first bad byte.
+        let bytes = e.as_bytes();
+        let at = e.utf8_error().valid_up_to();
+        let good = std::str::from_utf8(&bytes[..at]).unwrap_or_default();
+        let line = good.matches('\n').count() + 1;
+        let col = good.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        eprintln!(
+            "{}:{line}:{col}: error: not UTF-8 text: byte 0x{:02X} is not valid UTF-8\n  = hint: save the program as \
+             UTF-8 (or ASCII); a Latin-1 accent in a comment is the usual cause",
+            path.display(),
+            bytes[at]
+        );
+        Failed
+    })
 }
 
 /// Reads and validates a machine profile; prints its diagnostics on failure.
