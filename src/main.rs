@@ -82,6 +82,12 @@ enum Command {
         /// Skip blocks that start with `/`.
         #[arg(long)]
         block_delete: bool,
+        /// Read the programs in this profile's dialect.
+        #[arg(long = "machine", value_name = "M.toml")]
+        machine: Option<PathBuf>,
+        /// The controller the programs are written for (overrides the profile's).
+        #[arg(long, value_enum)]
+        dialect: Option<DialectArg>,
     },
 }
 
@@ -128,6 +134,23 @@ pub enum FrictionArg {
     None,
 }
 
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum DialectArg {
+    Linuxcnc,
+    Grbl,
+    Fanuc,
+}
+
+impl From<DialectArg> for gcode_reshape::interp::Dialect {
+    fn from(d: DialectArg) -> Self {
+        match d {
+            DialectArg::Linuxcnc => Self::Linuxcnc,
+            DialectArg::Grbl => Self::Grbl,
+            DialectArg::Fanuc => Self::Fanuc,
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -139,7 +162,9 @@ fn main() -> ExitCode {
         Command::Train { machine, log, output, identify_dynamics, plot } => {
             cli::train::run(&machine, &log, output.as_deref(), identify_dynamics, plot.as_deref())
         }
-        Command::Check { inputs, block_delete } => cli::check::run(&inputs, block_delete),
+        Command::Check { inputs, block_delete, machine, dialect } => {
+            cli::check::run(&inputs, block_delete, machine.as_deref(), dialect)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

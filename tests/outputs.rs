@@ -62,3 +62,23 @@ fn a_non_utf8_program_is_located() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `check --dialect grbl` reads axis words before any motion code as Grbl does (a rapid); the
+/// profile's `dialect` key does the same, and `--dialect` overrides it.
+#[test]
+fn the_dialect_decides_the_start_up_motion_mode() {
+    let dir = std::env::temp_dir().join(format!("gcode-reshape-dialect-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("grbl.nc");
+    std::fs::write(&file, "G21 G90\nX10 Y5\nG1 X20 F600\nM30\n").unwrap();
+    let profile = std::fs::read_to_string(format!("{ROOT}/machines/paper-test1.toml")).unwrap();
+    let grbl = dir.join("grbl.toml");
+    std::fs::write(&grbl, profile.replacen("name = \"paper-test1\"", "name = \"paper-test1\"\ndialect = \"grbl\"", 1))
+        .unwrap();
+    let check = |extra: &[&str]| Command::new(BIN).arg("check").arg(&file).args(extra).output().unwrap().status.code();
+    assert_eq!(check(&[]), Some(1));
+    assert_eq!(check(&["--dialect", "grbl"]), Some(0));
+    assert_eq!(check(&["--machine", grbl.to_str().unwrap()]), Some(0));
+    assert_eq!(check(&["--machine", grbl.to_str().unwrap(), "--dialect", "linuxcnc"]), Some(1));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -178,12 +178,13 @@ fn is_special(path: &Path) -> bool {
 
 /// The library's options for `post` from the command line (shared by `post` and `batch`, so
 /// that a batch job writes the same bytes as a single run).
-pub fn post_options(args: &PostArgs) -> PostOptions {
-    PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape) }
+pub fn post_options(args: &PostArgs, profile: &Profile) -> PostOptions {
+    PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape, profile) }
 }
 
-/// The reshaping options alone (`simulate --reshape` takes these too).
-pub fn shape_options(shape: &ShapeArgs) -> PostOptions {
+/// The reshaping options alone (`simulate --reshape` takes these too); programs are read in
+/// the profile's dialect.
+pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
     PostOptions {
         no_reshape: false,
         method: match shape.method {
@@ -191,7 +192,7 @@ pub fn shape_options(shape: &ShapeArgs) -> PostOptions {
             MethodArg::Paper => Method::Paper,
         },
         friction_none: shape.friction == Some(FrictionArg::None),
-        interp: gcode_reshape::interp::Options { block_delete: shape.block_delete },
+        interp: gcode_reshape::interp::Options { block_delete: shape.block_delete, dialect: profile.dialect },
     }
 }
 

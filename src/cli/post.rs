@@ -22,7 +22,7 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
             _ => return Err(file_error(r, "the report must be a .json or .svg file")),
         },
     };
-    let options = post_options(args);
+    let options = post_options(args, &profile);
     let mut bar = MotionProgress::new("post").hidden(args.quiet);
     // Each section is dropped once written; the report's figures are gathered as the job goes.
     let keep = if report_kind.is_some() { Keep::Report } else { Keep::Nothing };

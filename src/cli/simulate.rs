@@ -25,7 +25,7 @@ pub fn run(
     }
     let src = read_text(input)?;
     let (_, profile) = load_profile(machine)?;
-    let shaping = shape_options(shape);
+    let shaping = shape_options(shape, &profile);
     let options =
         SimulateOptions { reshape: reshape.then(|| shaping.clone()), interp: shaping.interp, ..Default::default() };
     let mut bar = MotionProgress::new("simulate");

@@ -20,6 +20,31 @@ use crate::syntax::Program;
 pub struct Options {
     /// Block delete switch: when on, blocks starting with `/` are skipped. Off by default.
     pub block_delete: bool,
+    /// Whose start-up modal state the program assumes.
+    pub dialect: Dialect,
+}
+
+/// The controller a program is written for (profile key `dialect`, `--dialect`): today its
+/// start-up modal state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Dialect {
+    /// LinuxCNC: no motion mode at start-up (an axis word before any G0/G1 is an error).
+    #[default]
+    Linuxcnc,
+    /// Grbl: starts in G0, so axis words before any motion code are a rapid.
+    Grbl,
+    /// Fanuc-style controls: start in G0 (their common power-up default).
+    Fanuc,
+}
+
+impl Dialect {
+    /// The names the profile and the command line take.
+    pub const NAMES: [(&'static str, Dialect); 3] =
+        [("linuxcnc", Dialect::Linuxcnc), ("grbl", Dialect::Grbl), ("fanuc", Dialect::Fanuc)];
+
+    pub fn from_name(name: &str) -> Option<Dialect> {
+        Dialect::NAMES.iter().find(|(n, _)| *n == name).map(|(_, d)| *d)
+    }
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -268,6 +293,22 @@ mod tests {
         let (t, d) = run("G0 X0 Y0 Z0 A90\nG1 X1 F100\nM2\n");
         assert!(!crate::diag::has_errors(&d), "{d:?}");
         assert_eq!(t.items.len(), 3);
+    }
+
+    #[test]
+    fn grbl_and_fanuc_start_in_g0() {
+        let src = "G21 G90\nX10 Y5\nG1 X20 F600\nM30\n";
+        let (_, d) = run(src);
+        assert_eq!(d[0].message, "X word with no motion mode in force (G80 or none yet)");
+        for dialect in [Dialect::Grbl, Dialect::Fanuc] {
+            let (p, _) = crate::syntax::parse(src);
+            let (t, d) = interpret(&p, src, &Options { dialect, ..Options::default() });
+            assert!(d.is_empty(), "{d:?}");
+            let Some(Item::Section(s)) = t.items.iter().find(|i| matches!(i, Item::Section(_))) else { panic!() };
+            assert_eq!(s.start, Vec3::new(10.0, 5.0, 0.0));
+        }
+        assert_eq!(Dialect::from_name("grbl"), Some(Dialect::Grbl));
+        assert_eq!(Dialect::from_name("mach3"), None);
     }
 
     #[test]

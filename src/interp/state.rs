@@ -82,7 +82,10 @@ impl<'a> Interp<'a> {
             ijk_absolute: false,
             inverse_time: false,
             plane: Plane::XY,
-            motion: None,
+            motion: match options.dialect {
+                super::Dialect::Linuxcnc => None,
+                super::Dialect::Grbl | super::Dialect::Fanuc => Some(G0),
+            },
             feed_raw: None,
             feed_scale: 1.0,
             modal,

@@ -14,6 +14,7 @@ mod tests;
 use check::{Checker, span_of};
 
 use crate::diag::{Diagnostic, Span};
+use crate::interp::Dialect;
 use crate::plan::Limits;
 use crate::servo::{AxisModel, Stribeck};
 use crate::snn::Snn;
@@ -32,6 +33,8 @@ pub struct Profile {
     pub axes: [Option<AxisProfile>; AXES],
     /// How large a job may be (keys `job_motion_max_s`, `job_samples_max`, `job_output_max_mb`).
     pub job: JobBounds,
+    /// The controller the programs are written for (key `dialect`, default `"linuxcnc"`).
+    pub dialect: Dialect,
 }
 
 /// The bounds on one job's size: beyond them a job is refused before it is planned, so that
@@ -113,6 +116,8 @@ struct RawProfile {
     corner_tolerance_mm: Option<Spanned<f64>>,
     decimals: Spanned<i64>,
     #[serde(default)]
+    dialect: Option<Spanned<String>>,
+    #[serde(default)]
     job_motion_max_s: Option<Spanned<f64>>,
     #[serde(default)]
     job_samples_max: Option<Spanned<f64>>,
@@ -174,6 +179,14 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
     if !(0..=9).contains(&decimals) {
         c.error_at_key(&raw.decimals, format!("`decimals` must be 0 to 9, found {decimals}"));
     }
+    let dialect = match &raw.dialect {
+        None => Dialect::default(),
+        Some(d) => Dialect::from_name(d.get_ref()).unwrap_or_else(|| {
+            let names: Vec<String> = Dialect::NAMES.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+            c.error_at_key(d, format!("`dialect` must be {}, found \"{}\"", names.join(", "), d.get_ref()));
+            Dialect::default()
+        }),
+    };
     let defaults = JobBounds::default();
     let job = JobBounds {
         motion_max_s: raw
@@ -253,5 +266,6 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         decimals: decimals as u32,
         axes,
         job,
+        dialect,
     })
 }
