@@ -97,9 +97,9 @@ pub fn written_mm(x: f64, inch: bool, decimals: u32) -> f64 {
     (x * scale * pow).round() / pow / scale
 }
 
-/// Writes one section.
-pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
-    let cmd = dense.command;
+/// The axes a section's command moves: the ones its dense blocks write (a section that moves
+/// none is written as its inline blocks alone).
+pub fn moved_axes(cmd: &[[f64; AXES]]) -> [bool; AXES] {
     let mut moved = [false; AXES];
     if let Some(first) = cmd.first() {
         for p in cmd {
@@ -108,6 +108,13 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
             }
         }
     }
+    moved
+}
+
+/// Writes one section.
+pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
+    let cmd = dense.command;
+    let moved = moved_axes(cmd);
     // The sample at which `n` moves are done (0: the section's start).
     let done_at = |n: usize| if n == 0 { 0 } else { dense.move_end_sample.get(n - 1).copied().unwrap_or(0) };
     let mut lines = s.inline.iter().filter(|p| p.kind == Inline::Line).peekable();

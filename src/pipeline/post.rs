@@ -112,8 +112,8 @@ impl Summary {
     }
 
     fn add(&mut self, command: &[[f64; AXES]], period_s: f64, predicted: &[Option<Prediction>; AXES]) {
-        let moves = command.first().is_some_and(|f| command.iter().any(|p| p != f));
-        if moves {
+        // As the emitter decides: a section that moves no axis writes no dense block.
+        if emit::moved_axes(command).contains(&true) {
             self.sections += 1;
             self.blocks += command.len() - 1;
             self.motion_s += (command.len() - 1) as f64 * period_s;

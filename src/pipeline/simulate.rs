@@ -227,7 +227,7 @@ fn quantise(x: f64, res_mm: f64) -> f64 {
 /// The command as the section writes it: each moved axis rounded to the profile's decimals in
 /// the section's units (a G20 section in inches).
 fn written(cmd: &[[f64; AXES]], section: &Section, profile: &Profile) -> Vec<[f64; AXES]> {
-    let moved: [bool; AXES] = std::array::from_fn(|a| cmd.first().is_some_and(|f| cmd.iter().any(|p| p[a] != f[a])));
+    let moved = emit::moved_axes(cmd);
     cmd.iter()
         .map(|p| {
             std::array::from_fn(|a| {

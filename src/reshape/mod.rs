@@ -169,11 +169,8 @@ pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, 
     let stop = kin::motion_end(x) + 1;
     let mut xd: Vec<f64> = x[..n.min(stop + 1)].to_vec();
     xd.resize(stop + 1, x_end);
-    let omega_max = kin::velocities(x, dt).iter().fold(0.0f64, |a, v| a.max(v.abs())) / m.rg;
     if method == Method::Exact && n >= TABULATE_FROM {
-        // Just past the plan's top speed: beyond the table the model itself answers, and a
-        // trained network counts evaluations outside its training range as the job's.
-        let table = table::Table::new(f, 1.02 * omega_max + 50.0);
+        let table = table_for(x, dt, m, f);
         shape(n, x_end, &xd, stop, dt, m, &table, method, opts)
     } else {
         shape(n, x_end, &xd, stop, dt, m, f, method, opts)
@@ -246,15 +243,21 @@ fn model_error<F: Friction + ?Sized>(
     pos.iter().enumerate().fold(0.0f64, |e, (k, p)| e.max((x.get(k).unwrap_or(&x_end) - p).abs()))
 }
 
+/// The friction tabulated for the model runs of the desired samples `x`: just past their top
+/// speed (beyond the table the model itself answers, and a trained network counts evaluations
+/// outside its training range as the job's).
+fn table_for<'f>(x: &[f64], dt: f64, m: &AxisModel, f: &'f (dyn Friction + Sync)) -> table::Table<'f> {
+    let omega_max = kin::velocities(x, dt).iter().fold(0.0f64, |a, v| a.max(v.abs())) / m.rg;
+    table::Table::new(f, 1.02 * omega_max + 50.0)
+}
+
 /// The tracking error the reshaper's model predicts for the desired samples `x` run as they
 /// stand (unshaped), mm: independent of the reshaping, so it runs beside it.
 pub fn predict_unshaped(x: &[f64], dt: f64, drive: &AxisDrive, opts: &Options) -> f64 {
     let (m, f) = (&drive.model, drive.friction);
     let Some(&x_end) = x.last() else { return 0.0 };
     if x.len() >= TABULATE_FROM {
-        let omega_max = kin::velocities(x, dt).iter().fold(0.0f64, |a, v| a.max(v.abs())) / m.rg;
-        let table = table::Table::new(f, 1.02 * omega_max + 50.0);
-        model_error(x, x_end, x, dt, m, &table, opts)
+        model_error(x, x_end, x, dt, m, &table_for(x, dt, m, f), opts)
     } else {
         model_error(x, x_end, x, dt, m, f, opts)
     }
