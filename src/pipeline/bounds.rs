@@ -33,13 +33,7 @@ pub fn section_min_s(s: &Section, profile: &Profile) -> f64 {
 /// The least bytes one dense block of a section takes: `G1`, each moved axis as ` X0.0000`,
 /// ` F60000` and the line end.
 fn block_min_bytes(s: &Section, profile: &Profile) -> u64 {
-    let mut moved = [false; crate::AXES];
-    for m in &s.moves {
-        for (a, b) in moved.iter_mut().zip(m.curve.moved_axes()) {
-            *a |= b;
-        }
-    }
-    let axes = moved.iter().filter(|&&m| m).count() as u64;
+    let axes = super::post::moved_axes(s).iter().filter(|&&m| m).count() as u64;
     let point = u64::from(profile.decimals > 0);
     let feed = format!("{}", 60000.0 / profile.period_ms).len() as u64;
     2 + axes * (3 + point + u64::from(profile.decimals)) + 2 + feed + 1

@@ -315,7 +315,7 @@ fn sections_of(toolpath: &Toolpath) -> impl Iterator<Item = &Section> {
 }
 
 /// Axes moved by a section.
-fn moved_axes(s: &Section) -> [bool; AXES] {
+pub(super) fn moved_axes(s: &Section) -> [bool; AXES] {
     let mut moved = [false; AXES];
     for m in &s.moves {
         let ma = m.curve.moved_axes();
