@@ -59,20 +59,38 @@ struct Canon {
     mm: [f64; 3],
 }
 
+/// rs274 run on `path`. It writes `executing` to stderr once it has started; a run that ends
+/// without it died before reading a line (seen once in CI, with nothing printed), which says
+/// nothing of the program: such a run is made again, at most twice, with a note.
+fn run_rs274(rs274: &Path, path: &Path, tools: &Path) -> Result<std::process::Output, String> {
+    let mut attempt = 0;
+    loop {
+        let out = Command::new(rs274)
+            .arg("-t")
+            .arg(tools)
+            .arg("-g")
+            .arg(path)
+            .stdin(Stdio::null())
+            .output()
+            .map_err(|e| format!("rs274 does not run: {e}"))?;
+        let started = String::from_utf8_lossy(&out.stderr).contains("executing");
+        if out.status.success() || started || attempt == 2 {
+            return Ok(out);
+        }
+        println!("note: rs274 on {} ended ({}) before it started; run again", path.display(), out.status);
+        attempt += 1;
+    }
+}
+
 /// LinuxCNC's interpreter on `path`: its canonical moves, or its error message.
 fn canon(rs274: &Path, path: &Path, tools: &Path) -> Result<Vec<Canon>, String> {
-    let out = Command::new(rs274)
-        .arg("-t")
-        .arg(tools)
-        .arg("-g")
-        .arg(path)
-        .stdin(Stdio::null())
-        .output()
-        .map_err(|e| format!("rs274 does not run: {e}"))?;
+    let out = run_rs274(rs274, path, tools)?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     if !out.status.success() {
         let stderr = String::from_utf8_lossy(&out.stderr);
-        return Err(stderr.lines().filter(|l| !l.trim().is_empty()).take(2).collect::<Vec<_>>().join(" | "));
+        let said: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty() && *l != "executing").take(2).collect();
+        let last = stdout.lines().last().unwrap_or("");
+        return Err(format!("{} ({}; its last output line: {last:?})", said.join(" | "), out.status));
     }
     let mut scale = 1.0;
     let mut moves = Vec::new();
