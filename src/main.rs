@@ -121,6 +121,17 @@ pub struct ShapeArgs {
     /// Skip blocks that start with `/`.
     #[arg(long)]
     pub block_delete: bool,
+    /// `dense`: each G0 from a known start planned at the axes' limits, reshaped and written
+    /// as dense blocks; `controller`: G0 passes through, the post starts the next cut from the
+    /// state it leaves (with a settling dwell where needed).
+    #[arg(long, value_enum, default_value_t = RapidsArg::Dense)]
+    pub rapids: RapidsArg,
+}
+
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum RapidsArg {
+    Dense,
+    Controller,
 }
 
 #[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]

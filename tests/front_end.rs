@@ -410,7 +410,8 @@ fn our_canon(t: &Toolpath) -> Vec<Canon> {
     for item in &t.items {
         let Item::Section(s) = item else { continue };
         let k = if s.output.inch { 25.4 } else { 1.0 };
-        for m in &s.moves {
+        // Dense rapids are G0s, which rs274 prints as STRAIGHT_TRAVERSE.
+        for m in s.moves.iter().filter(|m| m.feed != gcode_reshape::interp::Feed::Rapid) {
             match &m.curve {
                 Curve::Arc(a) if a.plane == Plane::XY => {
                     let turn = (a.sweep.abs() / std::f64::consts::TAU).ceil() as i32 * a.sweep.signum() as i32;

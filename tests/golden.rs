@@ -121,10 +121,14 @@ fn check_dense(name: &str, text: &str) {
                 assert!(acc <= allowed, "{name}: section {i}, axis {a}: acceleration {acc} mm/s^2");
             }
         }
+        // Each axis within its velocity limit (a dense rapid's path is faster than the feed
+        // limit on a diagonal, as a G0 is).
         for w in s.windows(2) {
-            let d: f64 = (0..3).map(|a| (w[1][a].unwrap_or(0.0) - w[0][a].unwrap_or(0.0)).powi(2)).sum::<f64>().sqrt();
-            let allowed = 1.01 * FEED_MAX + 2.0 * 3f64.sqrt() * ROUNDING_MM / PERIOD_S;
-            assert!(d / PERIOD_S <= allowed, "{name}: section {i}: path speed {} mm/s", d / PERIOD_S);
+            for (p1, p0) in w[1].iter().zip(&w[0]) {
+                let d = (p1.unwrap_or(0.0) - p0.unwrap_or(0.0)).abs();
+                let allowed = 1.01 * FEED_MAX + 2.0 * ROUNDING_MM / PERIOD_S;
+                assert!(d / PERIOD_S <= allowed, "{name}: section {i}: axis speed {} mm/s", d / PERIOD_S);
+            }
         }
     }
 }

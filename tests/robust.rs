@@ -46,6 +46,7 @@ fn motion_estimate_s(src: &str) -> Option<f64> {
                 Feed::Rate { mm_s } if mm_s > 0.0 => len / mm_s.min(FEED_MAX),
                 Feed::Rate { .. } => f64::INFINITY,
                 Feed::InverseTime { duration_s } => duration_s.max(len / FEED_MAX),
+                Feed::Rapid => len / FEED_MAX,
             };
             t += at_feed + 2.0 * (len / ACC_MAX).sqrt() + 2.0 * FEED_MAX / ACC_MAX;
         }

@@ -17,7 +17,7 @@ pub fn run(inputs: &[PathBuf], block_delete: bool, machine: Option<&Path>, diale
         (None, Some(m)) => load_profile(m)?.1.dialect,
         (None, None) => Dialect::default(),
     };
-    let options = Options { block_delete, dialect };
+    let options = Options { block_delete, dialect, ..Options::default() };
     let mut ok = true;
     for path in inputs {
         let Ok(src) = read_text(path) else {

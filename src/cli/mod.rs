@@ -14,12 +14,13 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use gcode_reshape::diag::{self, Diagnostic};
+use gcode_reshape::interp::Rapids;
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::{FrictionArg, MethodArg, PostArgs, ShapeArgs};
+use crate::{FrictionArg, MethodArg, PostArgs, RapidsArg, ShapeArgs};
 
 /// A job failed; its diagnostics have been printed to stderr.
 #[derive(Debug)]
@@ -192,7 +193,14 @@ pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
             MethodArg::Paper => Method::Paper,
         },
         friction_none: shape.friction == Some(FrictionArg::None),
-        interp: gcode_reshape::interp::Options { block_delete: shape.block_delete, dialect: profile.dialect },
+        interp: gcode_reshape::interp::Options {
+            block_delete: shape.block_delete,
+            dialect: profile.dialect,
+            rapids: match shape.rapids {
+                RapidsArg::Dense => Rapids::Dense,
+                RapidsArg::Controller => Rapids::Controller,
+            },
+        },
     }
 }
 

@@ -69,6 +69,7 @@ pub fn program(toolpath: &Toolpath, sections: &[Dense], format: &Format) -> Stri
     for item in &toolpath.items[lead..] {
         match item {
             Item::Pass(p) => pass(&mut out, p),
+            Item::Event(_) => {}
             Item::Section(s) => {
                 let dense = next.next().expect("one Dense per section");
                 section(&mut out, s, dense, format);
@@ -79,6 +80,15 @@ pub fn program(toolpath: &Toolpath, sections: &[Dense], format: &Format) -> Stri
 }
 
 /// Writes one passthrough block: its text as it stands.
+/// A dwell of `s` seconds, to the millisecond above (LinuxCNC waits for the motion to finish
+/// before it dwells, so `G4` also stops the machine exactly where the move before it ends).
+/// Returns the seconds written.
+pub fn dwell(out: &mut String, s: f64) -> f64 {
+    let written = (s * 1e3 - 1e-9).ceil().max(0.0) / 1e3;
+    out.push_str(&format!("G4 P{written:.3}\n"));
+    written
+}
+
 pub fn pass(out: &mut String, p: &Pass) {
     out.push_str(&p.text);
     out.push('\n');

@@ -22,6 +22,24 @@ pub struct Options {
     pub block_delete: bool,
     /// Whose start-up modal state the program assumes.
     pub dialect: Dialect,
+    /// How G0 rapids are written (`--rapids`).
+    pub rapids: Rapids,
+}
+
+/// How G0 rapids reach the machine (`--rapids`, SPEC.md "The whole timeline").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Rapids {
+    /// Each G0 whose start is known is a section of its own: one `Feed::Rapid` move, planned
+    /// at the axes' limits, reshaped and written as dense blocks, its text a comment before it.
+    #[default]
+    Dense,
+    /// G0 passes through as the controller's own rapid ([`Event::Rapid`] after it).
+    Controller,
+}
+
+impl Rapids {
+    /// The names the command line takes.
+    pub const NAMES: [(&'static str, Rapids); 2] = [("dense", Rapids::Dense), ("controller", Rapids::Controller)];
 }
 
 /// The controller a program is written for (profile key `dialect`, `--dialect`): today its
@@ -56,8 +74,25 @@ pub struct Toolpath {
 pub enum Item {
     /// A block (or the non-motion remainder of one) written out unchanged; the machine stands here.
     Pass(Pass),
-    /// A run of feed moves from rest to rest.
+    /// A run of feed moves from rest to rest (or one dense rapid).
     Section(Section),
+    /// What the pass before it does to the machine's motion and state (nothing is written).
+    Event(Event),
+}
+
+/// The timeline between sections (SPEC.md "The whole timeline"): what a passthrough block does
+/// to the machine besides standing still.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event {
+    /// The machine stands for this long (G4).
+    Dwell { s: f64 },
+    /// The controller's own G0 from `from` to `to` (mm, absolute), a straight line rest to
+    /// rest. `known`: the post knows where it starts and how the drives stand there; else
+    /// `from` is the position the program assumes.
+    Rapid { from: Vec3, to: Vec3, known: bool },
+    /// After it the machine's state is not known: a pause (M0, M1, M60), a tool change, or a
+    /// move the post does not follow (G28/G30, G53). The next section starts from rest.
+    Unknown,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -98,6 +133,8 @@ pub enum Feed {
     Rate { mm_s: f64 },
     /// G93: the block takes this long.
     InverseTime { duration_s: f64 },
+    /// G0: as fast as the axes' velocity and acceleration limits allow.
+    Rapid,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -180,6 +217,7 @@ mod tests {
         for item in &t.items {
             match item {
                 Item::Pass(p) => out.push_str(&format!("P{} {}\n", p.line, p.text)),
+                Item::Event(e) => out.push_str(&format!("E {e:?}\n")),
                 Item::Section(s) => {
                     let end = s.moves.last().map(|m| m.curve.end_point()).unwrap_or(s.start);
                     out.push_str(&format!(
@@ -209,6 +247,34 @@ mod tests {
         check(
             "G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600 (cut)\n(mid)\nF300\nY10\nM8\nG1 X0 M30\n%\n",
             "P1 G21 G90\nP2 G0 X0 Y0 Z0\nS (0,0,0) -> (10,10,0) moves=2 inline=[(1, \"(cut)\"), (1, \"(mid)\")] inch=false inc=false g93=false f=Some(300.0)\nP7 M8\nS (10,10,0) -> (0,10,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(300.0)\nP8 M30\nP9 %",
+        );
+    }
+
+    #[test]
+    fn rapids_from_a_known_start_are_sections_of_their_own() {
+        // SPEC.md "The whole timeline": the first positioning move passes through (its start
+        // is not known), the next G0 is a dense rapid with its text as a comment before it and
+        // its other words before that; after a tool change the first G0 passes again, given its
+        // modal G0; a dwell and a pause are events of the timeline.
+        check(
+            "G0 X1 Y1 Z5\nN5 G0 Z1 M8 (down)\nG1 Z0 F60\nG4 P0.5\nT2 M6\nG0 Z3\nX2\nM0\nY2\nM30\n",
+            "P1 G0 X1 Y1 Z5\nE Rapid { from: [[0.0, 0.0, 0.0]], to: [[1.0, 1.0, 5.0]], known: false }\n\
+             P2 (N5 G0 Z1 M8 [down])\nP2 N5   M8\nS (1,1,5) -> (1,1,1) moves=1 inline=[] inch=false inc=false g93=false f=None\n\
+             S (1,1,1) -> (1,1,0) moves=1 inline=[] inch=false inc=false g93=false f=Some(60.0)\nP4 G4 P0.5\nE Dwell { s: 0.5 }\n\
+             P5 T2 M6\nE Unknown\nP6 G0 Z3\nE Rapid { from: [[1.0, 1.0, 0.0]], to: [[1.0, 1.0, 3.0]], known: false }\n\
+             P7 (X2)\nS (1,1,3) -> (2,1,3) moves=1 inline=[] inch=false inc=false g93=false f=Some(60.0)\nP8 M0\nE Unknown\n\
+             P9 G0 Y2\nE Rapid { from: [[2.0, 1.0, 3.0]], to: [[2.0, 2.0, 3.0]], known: false }\nP10 M30",
+        );
+        // Under --rapids controller every G0 passes through as it stands, from a known start an
+        // event the post predicts.
+        let src = "G0 X1 Y1 Z5\nZ1\nM30\n";
+        let (p, _) = crate::syntax::parse(src);
+        let options = Options { rapids: Rapids::Controller, ..Options::default() };
+        let (t, _) = interpret(&p, src, &options);
+        assert_eq!(t.items[2], Item::Pass(Pass { text: "Z1".into(), line: 2 }));
+        assert_eq!(
+            t.items[3],
+            Item::Event(Event::Rapid { from: Vec3::new(1.0, 1.0, 5.0), to: Vec3::new(1.0, 1.0, 1.0), known: true })
         );
     }
 

@@ -8,7 +8,7 @@ use super::arc::{ArcInput, Centre, make_arc};
 use super::spline::bezier;
 use super::state::{Effect, Interp};
 use super::words::{AXIS_LETTERS, Words};
-use super::{Feed, Move};
+use super::{Event, Feed, Move, Rapids};
 use crate::diag::{Diagnostic, Span};
 use crate::geometry::{Curve, Line, Plane, Vec3};
 use crate::syntax::Block;
@@ -27,13 +27,7 @@ impl Interp<'_> {
     ) -> Result<(), Diagnostic> {
         let g53 = w.g(GGroup::NonModal).filter(|g| g.0 == G53);
         if motion == G0 {
-            e.stop = true;
-            self.pos = self.target(w);
-            if g53.is_some() {
-                self.mark_unknown(w);
-            } else {
-                self.set_known(w);
-            }
+            self.rapid(b, w, g53.is_some(), e);
             return Ok(());
         }
         if let Some(r) = w.rotary() {
@@ -70,6 +64,7 @@ impl Interp<'_> {
         let feed = self.feed(w, b.span, motion)?;
         self.check_known(b.span, self.moved_axes(w, motion));
         self.set_known(w);
+        self.machine_known = true;
         // A zero-length move under G93 is a dwell of its programmed duration (a dense
         // program repeats a point while an axis holds still): it keeps its block.
         let timed = matches!(feed, Feed::InverseTime { .. });
@@ -78,6 +73,67 @@ impl Interp<'_> {
             e.mv = Some(Move { curve, feed, line: b.line, span: b.span });
         }
         Ok(())
+    }
+
+    /// A G0 block (SPEC.md "The whole timeline"): a dense rapid of its own where its start is
+    /// known and `--rapids dense`, else the controller's G0 passed through, with what it does to
+    /// the timeline ([`Event::Rapid`] from a known start, [`Event::Unknown`] otherwise).
+    fn rapid(&mut self, b: &Block, w: &Words, g53: bool, e: &mut Effect) {
+        e.stop = true;
+        let start = Vec3::from(self.pos);
+        let moved = AXIS_LETTERS.map(|l| w.has(l));
+        let from_known = self.machine_known && (0..AXES).all(|a| self.known[a] || !moved[a]);
+        let followed = from_known && !g53 && w.rotary().is_none();
+        self.pos = self.target(w);
+        if g53 {
+            self.mark_unknown(w);
+        } else {
+            self.set_known(w);
+        }
+        let end = Vec3::from(self.pos);
+        if end == start {
+            return;
+        }
+        if g53 || w.rotary().is_some() {
+            e.event = Some(Event::Unknown);
+        } else if !followed {
+            e.event = Some(Event::Rapid { from: start, to: end, known: false });
+        }
+        // The next rapid starts where this one ends, unless it was a G53 move.
+        self.machine_known = !g53;
+        if followed && self.options.rapids == Rapids::Dense {
+            e.rapid_comment = Some(comment_of(self.text(b.span)));
+            for l in [b'X', b'Y', b'Z', b'F'] {
+                if let Some(word) = w.get(l) {
+                    e.motion_spans.push(word.span);
+                }
+            }
+            if let Some((_, span)) = w.g(GGroup::Motion) {
+                e.motion_spans.push(span);
+            }
+            // The comment line holds its comments; a message keeps its effect where it stands.
+            for c in &b.comments {
+                let inner = self.text(c.span).trim_start_matches(['(', ';']).trim_start().to_ascii_uppercase();
+                if !["MSG,", "DEBUG,", "PRINT,", "LOG"].iter().any(|k| inner.starts_with(k)) {
+                    e.motion_spans.push(c.span);
+                }
+            }
+            e.stop_after = true;
+            e.mv = Some(Move {
+                curve: Curve::Line(Line { p0: start, p1: end }),
+                feed: Feed::Rapid,
+                line: b.line,
+                span: b.span,
+            });
+            return;
+        }
+        if followed {
+            e.event = Some(Event::Rapid { from: start, to: end, known: true });
+        }
+        if self.options.rapids == Rapids::Dense && w.g(GGroup::Motion).is_none() {
+            // The dense blocks before it leave G1 in force: the modal G0 it relies on is written.
+            e.text = Some(with_g0(b, self.text(b.span)));
+        }
     }
 
     /// Warns once when a feed move moves an axis from a position the program never set.
@@ -254,4 +310,30 @@ impl Interp<'_> {
         make_arc(&ArcInput { plane: self.plane, clockwise: motion == G2, start, end, centre, turns, inch: self.inch })
             .map_err(|m| Diagnostic::error(span, m))
     }
+}
+
+/// A block's text as a comment on a line of its own: its own comments' parentheses become
+/// brackets (a comment cannot hold one; a message inside it must not be shown twice).
+fn comment_of(text: &str) -> String {
+    let inner: String = text
+        .trim()
+        .chars()
+        .map(|c| match c {
+            '(' => '[',
+            ')' => ']',
+            c => c,
+        })
+        .collect();
+    format!("({inner})")
+}
+
+/// A block's text with `G0` written after its block-delete mark and N number.
+fn with_g0(b: &Block, text: &str) -> String {
+    let base = b.span.start;
+    let at = match b.number {
+        Some(n) => n.span.end.saturating_sub(base).min(text.len()),
+        None => text.len() - text.trim_start_matches([' ', '\t', '/']).len(),
+    };
+    let (head, tail) = text.split_at(at);
+    if b.number.is_some() { format!("{head} G0{tail}") } else { format!("{head}G0 {tail}") }
 }

@@ -191,6 +191,7 @@ impl Interp<'_> {
             stop: false,
             stop_after: false,
             consumed: true,
+            ..Effect::default()
         };
         for w in b.words.iter().map(|w| w.span).chain(std::iter::once(word)) {
             e.motion_spans.push(w);

@@ -34,7 +34,15 @@ impl Interp<'_> {
             }
             return;
         };
-        let rest = !blank_outside(text, b.span.start, spans);
+        let mut rest = !blank_outside(text, b.span.start, spans);
+        if let Some(comment) = e.rapid_comment.take() {
+            // A dense rapid: its text as a comment, then what of it is not motion (an N alone
+            // is not worth a line: the comment holds it).
+            self.close_section();
+            self.items.push(Item::Pass(Pass { text: comment, line: b.line }));
+            let numbered: Vec<Span> = spans.iter().copied().chain(b.number.map(|n| n.span)).collect();
+            rest &= !blank_outside(text, b.span.start, &sorted(numbered));
+        }
         let remainder_pass = || Pass { text: remainder(text, b.span.start, spans), line: b.line };
         if e.stop || e.stop_after {
             if e.stop {
@@ -236,6 +244,11 @@ impl Inside {
         inside.rest = (!rest.is_empty()).then_some(rest);
         inside
     }
+}
+
+fn sorted(mut spans: Vec<Span>) -> Vec<Span> {
+    spans.sort();
+    spans
 }
 
 /// True when the text outside the (sorted) spans is only blanks.

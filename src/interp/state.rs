@@ -17,11 +17,15 @@ use crate::syntax::{Block, Program};
 /// and what of the blocks read waits to be placed in it.
 pub struct Interp<'a> {
     src: &'a str,
-    options: &'a Options,
+    pub(super) options: &'a Options,
     pub(super) diags: Vec<Diagnostic>,
     pub(super) items: Vec<Item>,
     pub(super) pos: [f64; AXES],
     pub(super) known: [bool; AXES],
+    /// Where the machine stands and how its drives hold is known (SPEC.md "The whole
+    /// timeline"): not at the start, nor after a pause, a tool change or a move the post does
+    /// not follow, until the next move from a known point.
+    pub(super) machine_known: bool,
     pub(super) warned_unknown: bool,
     pub(super) inch: bool,
     pub(super) incremental: bool,
@@ -59,6 +63,13 @@ pub(super) struct Effect {
     pub(super) stop_after: bool,
     /// The block's motion words were consumed without a move yet (a NURBS block opens).
     pub(super) consumed: bool,
+    /// A dense rapid: the block's text, as the comment written before its section.
+    pub(super) rapid_comment: Option<String>,
+    /// The block's text as it passes through, where it differs from the source (a rapid
+    /// that relies on the modal G0 is given its G0).
+    pub(super) text: Option<String>,
+    /// What the block does to the timeline, after its passthrough.
+    pub(super) event: Option<super::Event>,
 }
 
 impl<'a> Interp<'a> {
@@ -76,6 +87,7 @@ impl<'a> Interp<'a> {
             items: Vec::new(),
             pos: [0.0; 3],
             known: [false; 3],
+            machine_known: false,
             warned_unknown: false,
             inch: false,
             incremental: false,
@@ -154,7 +166,14 @@ impl<'a> Interp<'a> {
         let was_g5 = self.last_g5_pq.take();
         let mut e = Effect::default();
         match self.effect(b, &w, was_g5, &mut e) {
-            Ok(()) => self.emit(b, text, &mut e),
+            Ok(()) => {
+                let given = e.text.take();
+                self.emit(b, given.as_deref().unwrap_or(text), &mut e);
+                if let Some(event) = e.event.take() {
+                    self.close_section();
+                    self.items.push(Item::Event(event));
+                }
+            }
             Err(d) => self.diags.push(d),
         }
     }
@@ -245,7 +264,7 @@ impl<'a> Interp<'a> {
         self.tool_and_m_words(w, e);
         if let Some((c, span)) = non_modal {
             e.stop = true;
-            self.non_modal(c, span, w)?;
+            self.non_modal(c, span, w, e)?;
         }
         let mode_changed = self.set_motion_mode(block_motion);
         // A new motion mode stops the machine only when the block does not move with it.
@@ -316,7 +335,13 @@ impl<'a> Interp<'a> {
     /// stops and ends (M0, M1, M2, M30, M60) after the block's motion.
     fn tool_and_m_words(&mut self, w: &Words, e: &mut Effect) {
         e.stop |= w.has(b'T');
+        if w.has(b'T') || w.has_m(&[6]) {
+            self.unknown_after(e);
+        }
         for (code, word) in w.ms() {
+            if matches!(code, 0 | 1 | 60) {
+                self.unknown_after(e);
+            }
             if matches!(code, 0 | 1 | 2 | 30 | 60) {
                 e.stop_after = true;
             } else if !synced_output(code) {
@@ -331,14 +356,26 @@ impl<'a> Interp<'a> {
         }
     }
 
-    fn non_modal(&mut self, c: u32, span: Span, w: &Words) -> Result<(), Diagnostic> {
+    /// After this block the machine's state is not known (SPEC.md "The whole timeline").
+    pub(super) fn unknown_after(&mut self, e: &mut Effect) {
+        self.machine_known = false;
+        e.event = Some(super::Event::Unknown);
+    }
+
+    fn non_modal(&mut self, c: u32, span: Span, w: &Words, e: &mut Effect) -> Result<(), Diagnostic> {
         match c {
             G4 => match w.get(b'P') {
                 None => return Err(Diagnostic::error(span, "G4 without a P word (the dwell time in seconds)")),
                 Some(p) if p.value < 0.0 => return Err(Diagnostic::error(p.span, "negative dwell time")),
-                _ => {}
+                Some(p) => {
+                    e.event.get_or_insert(super::Event::Dwell { s: p.value });
+                }
             },
-            G28 | G30 | G52 => self.mark_unknown(w),
+            G28 | G30 => {
+                self.mark_unknown(w);
+                self.unknown_after(e);
+            }
+            G52 => self.mark_unknown(w),
             G10 | G92_1 | G92_2 | G92_3 => self.known = [false; 3],
             G92 => {
                 if !w.axes() {

@@ -12,13 +12,13 @@ use crate::machine::{JobBounds, Profile};
 pub fn move_min_s(m: &Move, profile: &Profile) -> f64 {
     match m.feed {
         Feed::InverseTime { duration_s } => duration_s,
-        Feed::Rate { mm_s } => {
+        Feed::Rate { .. } | Feed::Rapid => {
             let (p0, p1) = (m.curve.start_point(), m.curve.end_point());
             let axis =
                 profile.axes.iter().enumerate().fold(0.0f64, |t, (a, ax)| {
                     ax.as_ref().map_or(t, |ax| t.max((p1[a] - p0[a]).abs() / ax.vel_max_mm_s))
                 });
-            let feed = mm_s.min(profile.feed_max_mm_s);
+            let feed = if let Feed::Rate { mm_s } = m.feed { mm_s.min(profile.feed_max_mm_s) } else { f64::INFINITY };
             let path = if feed > 0.0 { m.curve.length() / feed } else { 0.0 };
             path.max(axis)
         }

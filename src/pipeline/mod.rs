@@ -5,6 +5,7 @@ pub mod bounds;
 pub mod post;
 pub mod safety;
 pub mod simulate;
+pub mod timeline;
 pub mod train;
 
 use crate::diag::Diagnostic;

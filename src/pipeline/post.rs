@@ -7,15 +7,16 @@
 
 use crate::diag::{Diagnostic, Span, has_errors};
 use crate::emit::{self, Dense};
-use crate::interp::{Item, Section, Toolpath};
+use crate::interp::{Event, Item, Section, Toolpath};
 use crate::machine::{AxisProfile, Profile};
 use crate::plan::{self, Trajectory};
 use crate::report::{self, Report, SectionRun};
 use crate::reshape::{self, AxisDrive, Method, Prediction};
-use crate::servo::{Friction, NoFriction};
+use crate::servo::{AxisState, Friction, NoFriction};
 use crate::{AXES, AXIS_NAMES};
 
 use super::bounds::{JobSize, section_min_s};
+use super::timeline::{AxisTwin, Timeline};
 use super::{Progress, front_end};
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -53,6 +54,9 @@ pub struct PostOutput {
     pub figures: Option<Report>,
     /// The job in one line's figures (SPEC.md "Summary").
     pub summary: Summary,
+    /// The dwell written after each of the controller's rapids, s, in program order (the
+    /// settling the model needs before the next cut; 0: a stop alone).
+    pub dwells: Vec<f64>,
 }
 
 /// What a job wrote, and what the reshaper's model predicts of it (SPEC.md "Summary").
@@ -218,6 +222,14 @@ pub fn post_with(
     let mut estimates = estimates.into_iter();
     let sections: Vec<&Section> = sections_of(&toolpath).collect();
     let plan_at = |i: usize| sections.get(i).map(|s| plan::plan_section(s, &limits));
+    // The reshaper's model of each axis, carried through the whole timeline.
+    let twins: [Option<AxisTwin>; AXES] = std::array::from_fn(|a| {
+        let ax = profile.axes[a].as_ref().filter(|_| !options.no_reshape)?;
+        let friction: &(dyn Friction + Sync) = if options.friction_none { &NoFriction } else { friction_of(ax)? };
+        Some(AxisTwin { model: ax.model, friction })
+    });
+    let mut timeline = Timeline::default();
+    let mut dwells = Vec::new();
     // The plan of the next section is made while this one is reshaped (on the other cores).
     let mut next_plan = plan_at(0);
     let mut next = 1;
@@ -225,6 +237,16 @@ pub fn post_with(
         let s = match item {
             Item::Pass(p) => {
                 emit::pass(&mut text, p);
+                continue;
+            }
+            Item::Event(event) => {
+                let periods = timeline.event(event, &twins, &limits).filter(|_| !failed).unwrap_or(0);
+                if matches!(event, Event::Rapid { .. }) {
+                    // The controller stops exactly at the rapid's end (a dwell waits for the
+                    // motion to finish), and stands until the model has settled.
+                    let s = emit::dwell(&mut text, periods as f64 * limits.period_s);
+                    dwells.push(s);
+                }
                 continue;
             }
             Item::Section(s) => s,
@@ -251,16 +273,22 @@ pub fn post_with(
         let planned = trajectory.points.len().saturating_sub(1) as f64 * trajectory.period_s;
         let total = done + planned + remaining.max(0.0);
         progress(done + 0.40 * planned, total);
-        let ((command, predicted), following) = rayon::join(
+        let start = timeline.start_of(trajectory.points[0]);
+        let (shaped, following) = rayon::join(
             || {
                 if options.no_reshape {
-                    (Vec::new(), [None; AXES])
+                    reshape::SectionShape::default()
                 } else {
-                    reshape_command(s, &trajectory, profile, options)
+                    reshape_command(s, &trajectory, &twins, options, &start)
                 }
             },
             || plan_at(next),
         );
+        let reshape::SectionShape { command, predicted, end } = shaped;
+        if !options.no_reshape {
+            let last = command.last().copied().unwrap_or(trajectory.points[trajectory.points.len() - 1]);
+            timeline.after_section(last, end);
+        }
         (next_plan, next) = (following, next + 1);
         progress(done + 0.85 * planned, total);
         let move_lines = if keep == Keep::Nothing { Vec::new() } else { s.moves.iter().map(|m| m.line).collect() };
@@ -288,7 +316,14 @@ pub fn post_with(
     }
     progress(done, done);
     summary.beyond_limits = safety.beyond_limits(profile);
-    Ok(PostOutput { text, warnings: diags, sections: kept, figures: builder.map(report::Builder::finish), summary })
+    Ok(PostOutput {
+        text,
+        warnings: diags,
+        sections: kept,
+        figures: builder.map(report::Builder::finish),
+        summary,
+        dwells,
+    })
 }
 
 /// The reshaped command of a planned section: each moved axis reshaped with its learned
@@ -297,17 +332,23 @@ pub fn post_with(
 fn reshape_command(
     s: &Section,
     t: &Trajectory,
-    profile: &Profile,
+    twins: &[Option<AxisTwin>; AXES],
     options: &PostOptions,
-) -> (Vec<[f64; AXES]>, [Option<Prediction>; AXES]) {
+    start: &[AxisState; AXES],
+) -> reshape::SectionShape {
     let moved = moved_axes(s);
     let drives: [Option<AxisDrive>; AXES] = std::array::from_fn(|a| {
-        let ax = profile.axes[a].as_ref().filter(|_| moved[a])?;
-        let friction: &(dyn Friction + Sync) = if options.friction_none { &NoFriction } else { friction_of(ax)? };
-        Some(AxisDrive { model: ax.model, friction })
+        let t = twins[a].as_ref().filter(|_| moved[a])?;
+        Some(AxisDrive { model: t.model, friction: t.friction })
     });
     let opts = reshape::Options { predict: true, ..reshape::Options::default() };
-    reshape::reshape_section_with(&t.points, t.period_s, &drives, options.method, &opts)
+    let mut shaped = reshape::reshape_section_from(&t.points, t.period_s, &drives, options.method, &opts, start);
+    // An axis the section does not move stands through it, holding its torque.
+    let duration = shaped.command.len().saturating_sub(1) as f64 * t.period_s;
+    for a in (0..AXES).filter(|&a| !moved[a]) {
+        shaped.end[a] = reshape::hold(start[a], t.points[0][a], duration);
+    }
+    shaped
 }
 
 fn sections_of(toolpath: &Toolpath) -> impl Iterator<Item = &Section> {
@@ -488,11 +529,11 @@ mod tests {
     #[test]
     fn streaming_keeps_the_text_and_the_report() {
         let profile = machine::load(PROFILE).unwrap();
-        // Two sections (split by the G0), x standing in the second.
+        // Three sections (the G0 between the cuts is one), x standing in the last two.
         let src = "G21 G90\nG0 X0 Y0\nG1 X2 F6000\nG1 Y1\nG0 X2 Y3\nG1 Y5 F3000\nM30\n";
         let options = PostOptions::default();
         let whole = run(src, &profile, &options).unwrap();
-        assert_eq!(whole.sections.len(), 2);
+        assert_eq!(whole.sections.len(), 3);
         let mut calls = Vec::new();
         let mut post_keeping = |keep| post_with(src, &profile, &options, keep, &mut |d, t| calls.push((d, t))).unwrap();
         let bare = post_keeping(Keep::Nothing);
@@ -504,7 +545,7 @@ mod tests {
         let report = figures.figures.clone().unwrap();
         assert_eq!(report, whole.report(&profile), "the same figures built as the job went");
         assert_eq!(figures.report(&profile), report);
-        assert_eq!(report.sections, 2);
+        assert_eq!(report.sections, 3);
         assert!(report.axes.iter().all(|a| a.before.is_some_and(|b| b.max_um > 1.0)));
         // Progress: totals are at least the lower bound, and the last call is done == total.
         assert!(calls.iter().all(|&(d, t)| d <= t + 1e-12));
@@ -521,6 +562,11 @@ mod tests {
         let diags = run(src, &profile, &no_reshape()).unwrap_err();
         let lines: Vec<&str> =
             diags.iter().filter(|d| d.is_error()).map(|d| &src[d.span.start..d.span.start + 6]).collect();
-        assert_eq!(lines, ["G1 Z-1", "G1 Z3 "], "both bad sections are named, the good one is not");
+        // The dense rapids move Z too: every section that moves Z is named, the X cut is not.
+        assert_eq!(
+            lines,
+            ["G1 Z-1", "G0 Z1\n", "G0 Z2\n", "G1 Z3 "],
+            "the bad sections are named, the good one is not"
+        );
     }
 }

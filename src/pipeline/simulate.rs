@@ -1,22 +1,23 @@
 //! `simulate`: run a program through the digital twin of the profile.
 //!
-//! Each motion section is planned (a dense G93 program runs with its own block timing), or
-//! with `--reshape` posted by `post` itself (its plan, reshaping and checks; the command
-//! rounded as it is written, in the section's units), and run from rest at its start through the model of each moved axis
-//! with the profile's `plant` friction. The tracking error is the desired (planned) position
-//! minus the simulated one at every sample of the section: the planned samples, or the
-//! reshaped command's samples when they are more (the reshaped command comes back to the end
-//! point after the motion; the desired position holds its end there). No samples beyond the
-//! command are simulated: the figures and the sensor log cover exactly what the controller
-//! runs. Sections follow each other in the log with a continuous time; the machine's moves
-//! between them (rapids, dwells) are not simulated.
+//! The program is posted by `post` itself (`--no-reshape` unless `--reshape`: its plan, its
+//! reshaping, its dwells, its command rounded as written in each section's units) and the
+//! whole of it is one continuous run of each moved axis's model with the profile's `plant`
+//! friction (SPEC.md "The whole timeline"): the dense sections (cuts and dense rapids), the
+//! controller's rapids between them (a straight line rest to rest at the axes' limits, then
+//! the dwell the post wrote after it), dwells as time passing; the drives never reset, so
+//! each section starts from the state everything before it left. The tracking error is the
+//! desired position minus the simulated one over the samples of the cuts (the reshaped
+//! command's tail included, where the desired position holds the end). The sensor log holds
+//! every sample of the run.
 
 use crate::AXES;
 use crate::diag::{Diagnostic, has_errors};
 use crate::emit;
-use crate::interp::{self, Item, Section};
+use crate::geometry::Vec3;
+use crate::interp::{self, Event, Feed, Item, Section};
 use crate::machine::Profile;
-use crate::plan::{self, Trajectory};
+use crate::plan::Limits;
 use crate::servo::log::{LoggedAxis, SensorLog, decimals_for};
 use crate::servo::{self, DEFAULT_SUBSTEPS};
 
@@ -24,6 +25,7 @@ use rayon::prelude::*;
 
 use super::Progress;
 use super::post::{Keep, PostOptions};
+use super::timeline::rapid_samples;
 
 use crate::AXIS_KEYS as NAMES;
 
@@ -85,14 +87,60 @@ impl SimulateOutput {
 /// Running figures of one axis's error: where the largest is (sample, line).
 type Acc = crate::report::PeakRms<(usize, u32)>;
 
-/// A planned section and the command the controller gets for it.
-struct Planned<'a> {
-    section: &'a Section,
-    traj: Trajectory,
+/// The whole program as the twin runs it, sample by sample (SPEC.md "The whole timeline"):
+/// the command the controller gets, the position it is meant to give, and whether the sample
+/// belongs to a cut (a feed move of the program) with its source line.
+#[derive(Default)]
+struct Run {
     cmd: Vec<[f64; AXES]>,
+    desired: Vec<[f64; AXES]>,
+    cut: Vec<bool>,
+    line: Vec<u32>,
+}
+
+impl Run {
+    fn push(&mut self, cmd: [f64; AXES], desired: [f64; AXES], cut: bool, line: u32) {
+        self.cmd.push(cmd);
+        self.desired.push(desired);
+        self.cut.push(cut);
+        self.line.push(line);
+    }
+
+    fn last(&self) -> Option<[f64; AXES]> {
+        self.cmd.last().copied()
+    }
+
+    /// The command held for `periods` samples (a dwell, the machine standing).
+    fn hold(&mut self, periods: usize) {
+        let Some(p) = self.last() else { return };
+        let line = self.line.last().copied().unwrap_or(0);
+        for _ in 0..periods {
+            self.push(p, p, false, line);
+        }
+    }
+
+    /// The controller's rapid to `to`: a straight line at the axes' limits from where the
+    /// command stands.
+    fn rapid(&mut self, to: [f64; AXES], limits: &Limits) {
+        let Some(from) = self.last() else { return };
+        if from == to {
+            return;
+        }
+        let line = self.line.last().copied().unwrap_or(0);
+        if let Ok(points) = rapid_samples(Vec3::from(from), Vec3::from(to), limits) {
+            for p in points.into_iter().skip(1) {
+                self.push(p, p, false, line);
+            }
+        }
+    }
 }
 
 /// Runs the program through the profile's model. Errors are diagnostics on the program's text.
+///
+/// The whole program is one continuous run of the model machine: the sections as `post`
+/// writes them (`--no-reshape` without `--reshape`), the controller's rapids between them (a
+/// straight line rest to rest at the axes' limits, then the dwell the post wrote), dwells as
+/// time passing, the drives never reset. The tracking error is measured over the cuts.
 pub fn simulate(
     src: &str,
     profile: &Profile,
@@ -103,120 +151,123 @@ pub fn simulate(
     if has_errors(&diags) {
         return Err(diags);
     }
-    super::bounds::JobSize::check_programmed(&toolpath, profile).map_err(|d| vec![d])?;
-    let mut size = super::bounds::JobSize::new(profile.job);
     let limits = profile.limits();
     let dt = profile.period_s();
-    let sections = toolpath.items.iter().filter_map(|i| if let Item::Section(s) = i { Some(s) } else { None });
-    let mut errors = Vec::new();
-    let mut planned = Vec::new();
-    if let Some(post) = &options.reshape {
-        // The command is the one `post` writes: its plan, its reshaping, its rounding.
-        let post = PostOptions { interp: options.interp, ..post.clone() };
-        let out = super::post::post_with(src, profile, &post, Keep::Sections, &mut |_, _| {})?;
-        for (section, o) in sections.zip(out.sections) {
-            if o.trajectory.points.len() >= 2 {
-                let cmd = written(o.command(), section, profile);
-                planned.push(Planned { section, traj: o.trajectory, cmd });
-            }
-        }
-    } else {
-        for section in sections {
-            match plan::plan_section(section, &limits) {
-                Ok(traj) if traj.points.len() >= 2 => {
-                    size.add_section(section, traj.points.len(), dt, 0).map_err(|d| vec![d])?;
-                    planned.push(Planned { section, cmd: traj.points.clone(), traj });
-                }
-                Ok(_) => {}
-                Err(d) => errors.push(d),
-            }
-        }
-    }
-    if !errors.is_empty() {
-        return Err(errors);
-    }
+    let post = match &options.reshape {
+        Some(p) => PostOptions { interp: options.interp, ..p.clone() },
+        None => PostOptions { no_reshape: true, interp: options.interp, ..PostOptions::default() },
+    };
+    // The command is the one `post` writes: its plan, its reshaping, its rounding, its dwells.
+    let out = super::post::post_with(src, profile, &post, Keep::Sections, &mut |_, _| {})?;
+    let mut run = Run::default();
+    let mut sections = out.sections.iter();
+    let mut dwells = out.dwells.iter();
     let mut moved = [false; AXES];
-    for Planned { traj, .. } in &planned {
-        for (m, t) in moved.iter_mut().zip(traj.moved_axes()) {
-            *m |= t;
-        }
-    }
-    // One error per axis without a plant, at the first move that moves it.
+    let mut errors = Vec::new();
     let mut reported = [false; AXES];
-    for Planned { section, traj, .. } in &planned {
-        for a in (0..AXES).filter(|&a| traj.moved_axes()[a]) {
-            if profile.axes[a].as_ref().and_then(|ax| ax.plant.as_ref()).is_none() && !reported[a] {
-                reported[a] = true;
-                let k = traj.points.iter().position(|p| p[a] != traj.points[0][a]).unwrap_or(0);
-                let mv = &section.moves[traj.move_of_sample(k).min(section.moves.len() - 1)];
-                errors.push(
-                    Diagnostic::error(
-                        mv.span,
-                        format!("axis {} moves but the profile has no `plant` for it", NAMES[a]),
-                    )
-                    .with_hint(format!("`simulate` needs the model machine's friction: add [axes.{}.plant]", NAMES[a])),
-                );
+    for item in &toolpath.items {
+        match item {
+            Item::Pass(_) => {}
+            Item::Event(Event::Dwell { s }) => run.hold((s / dt).round() as usize),
+            Item::Event(Event::Unknown) => {}
+            Item::Event(Event::Rapid { to, .. }) => {
+                run.rapid([to.x, to.y, to.z], &limits);
+                run.hold((dwells.next().copied().unwrap_or(0.0) / dt).round() as usize);
+            }
+            Item::Section(section) => {
+                let Some(o) = sections.next() else { continue };
+                let traj = &o.trajectory;
+                if traj.points.len() < 2 {
+                    continue;
+                }
+                let cmd = written(o.command(), section, profile);
+                // A section that starts elsewhere follows a move the post did not (the program's
+                // first rapid, a G53 or G28 move): the controller's rapid there.
+                if run.last().is_none() {
+                    run.push(cmd[0], traj.points[0], false, section.moves[0].line);
+                }
+                run.rapid(cmd[0], &limits);
+                let cut = !section.moves.iter().all(|m| m.feed == Feed::Rapid);
+                let end = traj.points[traj.points.len() - 1];
+                for (k, c) in cmd.iter().enumerate().skip(1) {
+                    let mv = traj.move_of_sample(k.min(traj.points.len() - 1));
+                    run.push(
+                        *c,
+                        traj.points.get(k).copied().unwrap_or(end),
+                        cut,
+                        section.moves.get(mv).map_or(0, |m| m.line),
+                    );
+                }
+                for a in (0..AXES).filter(|&a| traj.moved_axes()[a]) {
+                    moved[a] = true;
+                    if profile.axes[a].as_ref().and_then(|ax| ax.plant.as_ref()).is_none() && !reported[a] {
+                        reported[a] = true;
+                        let k = traj.points.iter().position(|p| p[a] != traj.points[0][a]).unwrap_or(0);
+                        let mv = &section.moves[traj.move_of_sample(k).min(section.moves.len() - 1)];
+                        errors.push(
+                            Diagnostic::error(
+                                mv.span,
+                                format!("axis {} moves but the profile has no `plant` for it", NAMES[a]),
+                            )
+                            .with_hint(format!(
+                                "`simulate` needs the model machine's friction: add [axes.{}.plant]",
+                                NAMES[a]
+                            )),
+                        );
+                    }
+                }
             }
         }
     }
     if !errors.is_empty() {
         return Err(errors);
     }
-    let total_s: f64 = planned.iter().map(|p| p.cmd.len() as f64 * dt).sum();
-    let mut acc = [Acc::default(); AXES];
-    let mut logged: Vec<LoggedAxis> = (0..AXES)
+    let n = run.cmd.len();
+    progress(0.0, n as f64 * dt);
+    // The axes are independent: each runs the whole program, in parallel.
+    let runs: Vec<(usize, servo::AxisRun)> = (0..AXES)
         .filter(|&a| moved[a])
-        .map(|a| LoggedAxis { name: NAMES[a].to_string(), ..Default::default() })
-        .collect();
-    let mut sample0 = 0;
-    for p in &planned {
-        let n = p.cmd.len();
-        // The axes are independent: simulate them in parallel, gather in axis order.
-        let runs: Vec<(usize, Vec<f64>, servo::AxisRun)> = (0..AXES)
-            .filter(|&a| moved[a])
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(|a| {
-                let ax = profile.axes[a].as_ref().expect("moved axes are in the profile");
-                let plant = ax.plant.expect("checked above");
-                let cmd: Vec<f64> = p.cmd.iter().map(|q| q[a]).collect();
-                let r = servo::run_with(&ax.model, &plant.stribeck, &cmd, dt, options.substeps);
-                (a, cmd, r)
-            })
-            .collect();
-        for (slot, (a, cmd, r)) in runs.into_iter().enumerate() {
-            let plant = profile.axes[a].as_ref().and_then(|ax| ax.plant).expect("checked above");
-            let end = p.traj.points[p.traj.points.len() - 1][a];
-            let acc = &mut acc[a];
-            for k in 0..n {
-                let desired = p.traj.points.get(k).map_or(end, |q| q[a]);
-                acc.add(desired - r.pos[k], || {
-                    let mv = p.traj.move_of_sample(k.min(p.traj.points.len() - 1));
-                    (sample0 + k, p.section.moves.get(mv).map_or(0, |m| m.line))
-                });
-            }
-            let log = &mut logged[slot];
-            log.cmd.extend_from_slice(&cmd);
-            log.pos.extend(r.pos.iter().map(|&x| quantise(x, plant.encoder_mm)));
-            log.u.extend_from_slice(&r.u);
-        }
-        sample0 += n;
-        progress(sample0 as f64 * dt, total_s);
-    }
-    let axes = (0..AXES)
-        .filter(|&a| moved[a])
+        .collect::<Vec<_>>()
+        .into_par_iter()
         .map(|a| {
-            let s = acc[a];
-            AxisError { axis: a, max_um: s.max * 1e3, rms_um: s.rms() * 1e3, at_s: s.at.0 as f64 * dt, line: s.at.1 }
+            let ax = profile.axes[a].as_ref().expect("moved axes are in the profile");
+            let plant = ax.plant.expect("checked above");
+            let cmd: Vec<f64> = run.cmd.iter().map(|q| q[a]).collect();
+            (a, servo::run_with(&ax.model, &plant.stribeck, &cmd, dt, options.substeps))
         })
         .collect();
+    let mut axes = Vec::new();
+    let mut logged = Vec::new();
+    for (a, r) in runs {
+        let plant = profile.axes[a].as_ref().and_then(|ax| ax.plant).expect("checked above");
+        let mut acc = Acc::default();
+        for k in (0..n).filter(|&k| run.cut[k]) {
+            acc.add(run.desired[k][a] - r.pos[k], || (k, run.line[k]));
+        }
+        axes.push(AxisError {
+            axis: a,
+            max_um: acc.max * 1e3,
+            rms_um: acc.rms() * 1e3,
+            at_s: acc.at.0 as f64 * dt,
+            line: acc.at.1,
+        });
+        logged.push(LoggedAxis {
+            name: NAMES[a].to_string(),
+            cmd: run.cmd.iter().map(|q| q[a]).collect(),
+            pos: r.pos.iter().map(|&x| quantise(x, plant.encoder_mm)).collect(),
+            u: r.u,
+        });
+    }
+    progress(n as f64 * dt, n as f64 * dt);
     let pos_decimals = (0..AXES)
         .filter(|&a| moved[a])
         .filter_map(|a| profile.axes[a].as_ref()?.plant)
         .map(|p| if p.encoder_mm > 0.0 { decimals_for(p.encoder_mm) } else { 6 })
         .max()
         .unwrap_or(4);
-    Ok(SimulateOutput { axes, log: SensorLog { period_s: dt, t0: 0.0, axes: logged }, pos_decimals, warnings: diags })
+    // The post's warnings hold the front end's.
+    let warnings = out.warnings;
+    Ok(SimulateOutput { axes, log: SensorLog { period_s: dt, t0: 0.0, axes: logged }, pos_decimals, warnings })
 }
 
 /// The position an encoder of resolution `res_mm` reads (exact when `res_mm` is 0).

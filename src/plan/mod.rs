@@ -156,6 +156,7 @@ fn check_move(m: &Move, limits: &Limits) -> Result<(), Diagnostic> {
     let ok = match m.feed {
         Feed::Rate { mm_s } => mm_s > 0.0 && mm_s.is_finite(),
         Feed::InverseTime { duration_s } => duration_s > 0.0 && duration_s.is_finite(),
+        Feed::Rapid => true,
     };
     if !ok {
         return Err(Diagnostic::error(m.span, "the move has no positive feed"));

@@ -96,6 +96,8 @@ pub struct Path<'a> {
 pub(super) fn feed_mm_s(m: &Move, limits: &Limits) -> f64 {
     match m.feed {
         Feed::Rate { mm_s } => mm_s.min(limits.feed_max_mm_s),
+        // A rapid is limited by each axis alone: no path speed is above their sum.
+        Feed::Rapid => limits.vel_max_mm_s.iter().sum(),
         // Timed moves are not planned; the feed only sets the grid's spacing.
         Feed::InverseTime { .. } => limits.feed_max_mm_s,
     }

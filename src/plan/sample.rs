@@ -152,7 +152,7 @@ pub fn sample_timed(path: &Path, moves: &[Move], period_s: f64, start: Vec3) -> 
         .iter()
         .map(|m| match m.feed {
             Feed::InverseTime { duration_s } => duration_s,
-            Feed::Rate { .. } => 0.0,
+            Feed::Rate { .. } | Feed::Rapid => 0.0,
         })
         .collect();
     let mut ends = Vec::with_capacity(moves.len());

@@ -41,8 +41,21 @@ use crate::servo::{self, AxisModel, AxisState, Friction};
 /// RK4 sub-steps of stage 1 per period (per part, when a reversal splits it).
 const STAGE1_SUBSTEPS: usize = 2;
 
-/// Stage 1: the errors e(t_k) at the samples of `x` and the state at its last sample.
+/// Stage 1: the errors e(t_k) at the samples of `x` and the state at its last sample, from
+/// rest with no integral action.
+#[cfg(test)]
 pub(crate) fn pid_law<F: Friction + ?Sized>(x: &[f64], dt: f64, m: &AxisModel, f: &F) -> (Vec<f64>, EndState) {
+    pid_law_from(x, dt, m, f, EndState { e: 0.0, ie: 0.0 })
+}
+
+/// [`pid_law`] from the error and integral `start` (an axis standing, held by its drive).
+pub(crate) fn pid_law_from<F: Friction + ?Sized>(
+    x: &[f64],
+    dt: f64,
+    m: &AxisModel,
+    f: &F,
+    start: EndState,
+) -> (Vec<f64>, EndState) {
     let n = x.len();
     let mut v = velocities(x, dt);
     if n > 0 {
@@ -51,7 +64,10 @@ pub(crate) fn pid_law<F: Friction + ?Sized>(x: &[f64], dt: f64, m: &AxisModel, f
     let kakt = m.ka * m.kt;
     let k_drive = m.rg * kakt;
     let mut e = vec![0.0; n];
-    let (mut ek, mut ie) = (0.0, 0.0);
+    let (mut ek, mut ie) = (start.e, start.ie);
+    if n > 0 {
+        e[0] = ek;
+    }
     let h_std = dt / STAGE1_SUBSTEPS as f64;
     let std_map = substep_map(h_std, m);
     for k in 0..n.saturating_sub(1) {
@@ -127,16 +143,18 @@ pub(crate) struct Sampled<'a, F: Friction + ?Sized> {
     pub f: &'a F,
     pub dt: f64,
     pub substeps: usize,
+    /// The state at the first sample; `None`: at rest at the first command.
+    pub start: Option<AxisState>,
 }
 
 impl<F: Friction + ?Sized> Sampled<'_, F> {
-    /// The model's state at every sample for the command `cmd`, from rest at `cmd[0]`.
-    fn simulate(&self, cmd: &[f64], states: &mut Vec<AxisState>) {
+    /// The model's state at every sample for the command `cmd`, from `start` (or rest at `cmd[0]`).
+    pub(crate) fn simulate(&self, cmd: &[f64], states: &mut Vec<AxisState>) {
         states.clear();
         let Some(&first) = cmd.first() else {
             return;
         };
-        let mut s = AxisState::at_rest(first);
+        let mut s = self.start.unwrap_or(AxisState::at_rest(first));
         states.push(s);
         for w in cmd.windows(2) {
             servo::step_with(self.m, self.f, &mut s, w[0], w[1], self.dt, self.substeps);
@@ -428,7 +446,7 @@ mod tests {
     /// The causal sample-by-sample inversion of the linear loop (the model is linear in X_k
     /// without friction, so two evaluations give the root): its largest |X - x|.
     fn one_step_ahead(m: &AxisModel, x: &[f64]) -> f64 {
-        let model = Sampled { m, f: &NoFriction, dt: 1e-3, substeps: 4 };
+        let model = Sampled { m, f: &NoFriction, dt: 1e-3, substeps: 4, start: None };
         let mut s = AxisState::at_rest(x[0]);
         let mut prev = x[0];
         let mut worst = 0.0f64;
@@ -479,7 +497,7 @@ mod tests {
     fn refinement_meets_the_samples_of_a_linear_loop() {
         for m in [machine(0.003, 0.006), machine(0.01, 0.02)] {
             let x = wave(1001);
-            let model = Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 2 };
+            let model = Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 2, start: None };
             let (e, _) = pid_law(&x, 1e-3, &m, &NoFriction);
             let mut cmd: Vec<f64> = x.iter().zip(&e).map(|(x, e)| x + e).collect();
             let (r, _) = refine(&x, &mut cmd, &model, 1e-9, 6);
@@ -495,7 +513,7 @@ mod tests {
         let (e, _) = pid_law(&x, 1e-3, &m, &NoFriction);
         let cmd: Vec<f64> = x.iter().zip(&e).map(|(x, e)| x + e).collect();
         let mut states = Vec::new();
-        Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 4 }.simulate(&cmd, &mut states);
+        Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 4, start: None }.simulate(&cmd, &mut states);
         let worst = states.iter().zip(&x).map(|(s, x)| (s.x - x).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-3, "{worst}");
     }

@@ -40,7 +40,7 @@ pub enum Method {
 }
 
 use crate::AXES;
-use crate::servo::{AxisModel, Friction};
+use crate::servo::{AxisModel, AxisState, Friction};
 
 /// The machine of one axis as the reshaper knows it: dynamics, gains and learned friction.
 pub struct AxisDrive<'a> {
@@ -111,6 +111,8 @@ pub struct Reshaped {
     /// With [`Options::predict`]: the tracking error the model predicts for the reshaped
     /// command, mm (the unshaped one is [`predict_unshaped`]'s).
     pub predicted_mm: Option<f64>,
+    /// The model's state at the command's last sample: where the next section starts from.
+    pub end: AxisState,
 }
 
 /// The tracking error that the reshaper's own model (the profile's dynamics and the friction it
@@ -156,13 +158,28 @@ pub fn reshape_axis(x: &[f64], dt: f64, drive: &AxisDrive, method: Method) -> Ve
 
 /// [`reshape_axis`] with explicit options and the figures of the run.
 pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, opts: &Options) -> Reshaped {
+    let start = AxisState::at_rest(x.first().copied().unwrap_or(0.0));
+    reshape_axis_from(x, dt, drive, method, opts, start)
+}
+
+/// [`reshape_axis_with`] for an axis whose model stands in `start` when the section begins
+/// (SPEC.md "The whole timeline": the state everything before it left, the command at `x[0]`).
+pub fn reshape_axis_from(
+    x: &[f64],
+    dt: f64,
+    drive: &AxisDrive,
+    method: Method,
+    opts: &Options,
+    start: AxisState,
+) -> Reshaped {
     let m = &drive.model;
     let f = drive.friction;
     let n = x.len();
     let still = x.windows(2).all(|w| w[0] == w[1]);
     // The PID law needs kd > 0 (relative degree one): `post` refuses the others (`invertible`).
     if n < 2 || still || invertible(m).is_err() || dt <= 0.0 {
-        return Reshaped { cmd: x.to_vec(), ..Default::default() };
+        let end = hold(start, x.last().copied().unwrap_or(start.x), n.saturating_sub(1) as f64 * dt);
+        return Reshaped { cmd: x.to_vec(), end, ..Default::default() };
     }
     let x_end = x[n - 1];
     // The central-difference velocity is zero from one sample after the motion ends.
@@ -171,10 +188,20 @@ pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, 
     xd.resize(stop + 1, x_end);
     if method == Method::Exact && n >= TABULATE_FROM {
         let table = table_for(x, dt, m, f);
-        shape(n, x_end, &xd, stop, dt, m, &table, method, opts)
+        shape(n, x_end, &xd, stop, dt, m, &table, method, opts, start)
     } else {
-        shape(n, x_end, &xd, stop, dt, m, f, method, opts)
+        shape(n, x_end, &xd, stop, dt, m, f, method, opts, start)
     }
+}
+
+/// The state of an axis that stands while its command holds at `x_cmd` for `duration_s`: held
+/// by stiction, its integral grows with the error it stands at (a drive's held torque). An
+/// axis that moves when the hold begins is left as it is: the caller runs the model then.
+pub fn hold(s: AxisState, x_cmd: f64, duration_s: f64) -> AxisState {
+    if s.v != 0.0 {
+        return s;
+    }
+    AxisState { ie: s.ie + (x_cmd - s.x) * duration_s, ..s }
 }
 
 /// The reshaping proper, from the desired samples `xd` cut one sample after the motion ends
@@ -191,24 +218,28 @@ fn shape<F: Friction + ?Sized>(
     f: &F,
     method: Method,
     opts: &Options,
+    start: AxisState,
 ) -> Reshaped {
     let (e, mut end) = match method {
         Method::Paper => paper::errors(xd, dt, m, f),
-        Method::Exact => exact::pid_law(xd, dt, m, f),
+        Method::Exact => exact::pid_law_from(xd, dt, m, f, tail::EndState { e: xd[0] - start.x, ie: start.ie }),
     };
     let mut cmd: Vec<f64> = xd.iter().zip(&e).map(|(x, e)| x + e).collect();
     cmd[0] = xd[0];
     let mut refinement = Refinement::default();
+    let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
+    let model = exact::Sampled { m, f, dt, substeps, start: Some(start) };
+    // The model's state at the last sample of the motion, where the tail starts.
+    let mut landed = None;
     if method == Method::Exact {
         // The exact method lands the axis at rest on the first sample at the end point.
-        let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
-        let model = exact::Sampled { m, f, dt, substeps };
         let (r, mut states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
         refinement = r;
         let m_end = stop - 1;
         exact::land(xd, &mut cmd, &model, &mut states, m_end);
         cmd.truncate(m_end + 1);
         end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
+        landed = Some((m_end, states[m_end]));
     }
     let kakt = m.ka * m.kt;
     let u_hold = opts.hold_fraction * f.breakaway(1.0).min(f.breakaway(-1.0)) / kakt;
@@ -224,7 +255,12 @@ fn shape<F: Friction + ?Sized>(
     let predicted_mm = opts.predict.then(|| {
         if method == Method::Exact { refinement.residual_mm } else { model_error(xd, x_end, &cmd, dt, m, f, opts) }
     });
-    Reshaped { cmd, tail, refinement, predicted_mm }
+    // The state the command leaves: the model run on from the landing through the tail.
+    let (from, mut s) = landed.unwrap_or((0, start));
+    for w in cmd[from..].windows(2) {
+        crate::servo::step_with(m, f, &mut s, w[0], w[1], dt, substeps);
+    }
+    Reshaped { cmd, tail, refinement, predicted_mm, end: s }
 }
 
 /// The largest |x - x_model| when the model runs `cmd` (the desired position holds `x_end`
@@ -283,24 +319,48 @@ pub fn reshape_section_with(
     method: Method,
     opts: &Options,
 ) -> (Vec<[f64; AXES]>, [Option<Prediction>; AXES]) {
+    let first = points.first().copied().unwrap_or([0.0; AXES]);
+    let s = reshape_section_from(points, dt, drives, method, opts, &first.map(AxisState::at_rest));
+    (s.command, s.predicted)
+}
+
+/// A reshaped section.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SectionShape {
+    pub command: Vec<[f64; AXES]>,
+    /// Each reshaped axis's prediction (with [`Options::predict`]).
+    pub predicted: [Option<Prediction>; AXES],
+    /// Each axis's model state at the command's end (the start's, for an axis without a drive).
+    pub end: [AxisState; AXES],
+}
+
+/// [`reshape_section_with`] from the states the model stands in at the section's start.
+pub fn reshape_section_from(
+    points: &[[f64; AXES]],
+    dt: f64,
+    drives: &[Option<AxisDrive>; AXES],
+    method: Method,
+    opts: &Options,
+    start: &[AxisState; AXES],
+) -> SectionShape {
     use rayon::prelude::*;
     // The axes are independent: in parallel (the result does not depend on the scheduling).
     // The unshaped predictions are tasks of their own: three axes on two cores leave a core
     // idle for a third of the reshaping, which they fill.
     let tasks = if opts.predict { 2 * AXES } else { AXES };
-    let mut done: Vec<(Vec<f64>, Option<f64>, f64)> = (0..tasks)
+    let mut done: Vec<(Vec<f64>, Option<f64>, f64, AxisState)> = (0..tasks)
         .into_par_iter()
         .map(|j| {
             let a = j % AXES;
             let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
             match (&drives[a], j < AXES) {
                 (Some(d), true) => {
-                    let r = reshape_axis_with(&x, dt, d, method, opts);
-                    (r.cmd, r.predicted_mm, 0.0)
+                    let r = reshape_axis_from(&x, dt, d, method, opts, start[a]);
+                    (r.cmd, r.predicted_mm, 0.0, r.end)
                 }
-                (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts)),
-                (None, true) => (x, None, 0.0),
-                (None, false) => (Vec::new(), None, 0.0),
+                (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts), start[a]),
+                (None, true) => (x, None, 0.0, start[a]),
+                (None, false) => (Vec::new(), None, 0.0, start[a]),
             }
         })
         .collect();
@@ -308,8 +368,9 @@ pub fn reshape_section_with(
     let predicted = std::array::from_fn(|a| {
         done[a].1.map(|reshaped_mm| Prediction { unshaped_mm: unshaped.get(a).copied().unwrap_or(0.0), reshaped_mm })
     });
+    let end = std::array::from_fn(|a| done[a].3);
     let cols: Vec<Vec<f64>> = done.into_iter().map(|c| c.0).collect();
-    (merge_axes(&cols), predicted)
+    SectionShape { command: merge_axes(&cols), predicted, end }
 }
 
 /// The per-axis results of a section as samples: every axis padded with its last value to the

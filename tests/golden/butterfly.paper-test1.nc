@@ -4,6 +4,7 @@
 (P order, K knot, R weight per control point; the last 4 blocks hold only K)
 G21 G90 G17 G94
 G0 X54.493 Y52.139 Z0
+G4 P0.000
 G93
 G1 X54.5173 Y52.1333 F60000
 G1 X54.5422 Y52.1280 F60000

@@ -4,6 +4,7 @@
 (P order, K knot, R weight per control point; the last 4 blocks hold only K)
 G21 G90 G17 G94
 G0 X54.493 Y52.139 Z0
+G4 P0.000
 G93
 G1 X54.5572 Y52.1332 F60000
 G1 X54.6183 Y52.1275 F60000

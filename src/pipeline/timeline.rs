@@ -1,0 +1,140 @@
+//! The whole timeline (SPEC.md "The whole timeline"): the state each axis's model stands in
+//! between sections, carried through dwells, the controller's own rapids and the blocks that
+//! leave the machine's state unknown, so that each section is reshaped from the state that
+//! everything before it left.
+//!
+//! One model serves the post and the twin alike: `post` runs it with the reshaper's own
+//! dynamics and friction (the profile's model and trained SNN, never `plant`), `simulate` and
+//! the report with the plant's.
+
+use crate::AXES;
+use crate::geometry::{Curve, Line, Vec3};
+use crate::interp::{Event, Feed, Move};
+use crate::plan::{self, Limits};
+use crate::servo::{self, AxisModel, AxisState, Friction};
+
+/// The longest settling dwell written after a controller rapid, s.
+pub const SETTLE_MAX_S: f64 = 2.0;
+/// An axis is settled once it stands within this of the rapid's end, mm (0.1 um)...
+const SETTLED_MM: f64 = 1e-4;
+/// ... for this many periods.
+const SETTLED_PERIODS: usize = 5;
+/// A section may start where the state says the axis stands within this, mm: farther, the
+/// state is not the one the section continues (a move the post does not follow).
+const SAME_PLACE_MM: f64 = 0.01;
+
+/// The model of one axis: its dynamics and the friction it is run with.
+pub struct AxisTwin<'a> {
+    pub model: AxisModel,
+    pub friction: &'a (dyn Friction + Sync),
+}
+
+/// Where the model stands between sections.
+#[derive(Clone, Debug)]
+pub struct Timeline {
+    /// Each axis's state; `None` where it is not known (the next section starts from rest).
+    pub state: [Option<AxisState>; AXES],
+    /// The command each axis holds (the last sample written).
+    pub command: [f64; AXES],
+}
+
+impl Default for Timeline {
+    fn default() -> Self {
+        Timeline { state: [None; AXES], command: [0.0; AXES] }
+    }
+}
+
+/// The planned samples of the controller's G0 from `from` to `to`: a straight line rest to
+/// rest at the axes' limits (SPEC.md), the same plan as a dense rapid's.
+pub fn rapid_samples(from: Vec3, to: Vec3, limits: &Limits) -> Result<Vec<[f64; AXES]>, crate::diag::Diagnostic> {
+    let mv = Move {
+        curve: Curve::Line(Line { p0: from, p1: to }),
+        feed: Feed::Rapid,
+        line: 0,
+        span: crate::diag::Span::default(),
+    };
+    plan::plan(from, &[mv], limits).map(|t| t.points)
+}
+
+impl Timeline {
+    /// The states a section starting at `start` is reshaped from: the known ones where the
+    /// axis stands there, rest at `start` elsewhere.
+    pub fn start_of(&self, start: [f64; AXES]) -> [AxisState; AXES] {
+        std::array::from_fn(|a| match self.state[a] {
+            Some(s)
+                if (s.x - start[a]).abs() <= SAME_PLACE_MM && (self.command[a] - start[a]).abs() <= SAME_PLACE_MM =>
+            {
+                s
+            }
+            _ => AxisState::at_rest(start[a]),
+        })
+    }
+
+    /// After a section whose command ends at `end` with the model in `state`.
+    pub fn after_section(&mut self, end: [f64; AXES], state: [AxisState; AXES]) {
+        self.command = end;
+        self.state = state.map(Some);
+    }
+
+    /// After an event between sections. A controller rapid is run through the model and then
+    /// held until every axis stands: the periods of that settling dwell are returned (the post
+    /// writes them as a G4).
+    pub fn event(&mut self, event: &Event, twins: &[Option<AxisTwin>; AXES], limits: &Limits) -> Option<usize> {
+        match *event {
+            Event::Unknown => {
+                *self = Timeline::default();
+                None
+            }
+            Event::Dwell { s } => {
+                for a in 0..AXES {
+                    self.state[a] = self.state[a].map(|st| crate::reshape::hold(st, self.command[a], s));
+                }
+                None
+            }
+            Event::Rapid { from, to, known } => {
+                // From an unknown start nothing is predicted: a stop, then rest at its end.
+                let points = match rapid_samples(from, to, limits) {
+                    Ok(points) if known => points,
+                    _ => {
+                        *self = Timeline::default();
+                        return Some(0);
+                    }
+                };
+                Some(self.run_rapid(&points, twins, limits.period_s))
+            }
+        }
+    }
+
+    /// Runs the model through a rapid's samples from the known states (rest at its start
+    /// elsewhere), then holds the end until each axis has stood still for a few periods:
+    /// the settling periods.
+    fn run_rapid(&mut self, points: &[[f64; AXES]], twins: &[Option<AxisTwin>; AXES], dt: f64) -> usize {
+        let Some(&first) = points.first() else { return 0 };
+        let end = *points.last().expect("a rapid has samples");
+        let start = self.start_of(first);
+        let max = (SETTLE_MAX_S / dt).ceil() as usize;
+        let mut runs: [Option<(AxisState, usize)>; AXES] = [None; AXES];
+        for a in 0..AXES {
+            let Some(t) = &twins[a] else { continue };
+            let substeps = crate::reshape::auto_substeps(&t.model, dt);
+            let mut s = start[a];
+            for w in points.windows(2) {
+                servo::step(&t.model, t.friction, &mut s, w[0][a], w[1][a], dt, substeps);
+            }
+            let (mut still, mut k) = (0, 0);
+            while still < SETTLED_PERIODS && k < max {
+                servo::step(&t.model, t.friction, &mut s, end[a], end[a], dt, substeps);
+                still = if s.v == 0.0 && (s.x - end[a]).abs() < SETTLED_MM { still + 1 } else { 0 };
+                k += 1;
+            }
+            runs[a] = Some((s, k));
+        }
+        let settle = runs.iter().flatten().map(|r| r.1).max().unwrap_or(0);
+        // Every axis stands through the whole dwell: those that settled sooner hold longer.
+        for a in 0..AXES {
+            self.state[a] = runs[a].map(|(s, k)| crate::reshape::hold(s, end[a], (settle - k) as f64 * dt));
+        }
+        self.command = end;
+        settle
+    }
+}
