@@ -4,7 +4,8 @@
 //! where the program sets one), comments and LinuxCNC's motion-synchronised outputs. Where
 //! LinuxCNC's stand-alone interpreter `rs274` is installed (CI installs it; with `CI=true` its
 //! absence fails the test), every output of a program that rs274 accepts is accepted too, its
-//! rapids are the input's, and its feed moves are the ones our own front end reads in it.
+//! rapids are the input's that stay the controller's (the others are dense rapids that end where
+//! the input's do), and its feed moves are the ones our own front end reads in it.
 
 #[path = "shared/corpus.rs"]
 mod shared_corpus;
@@ -13,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use gcode_reshape::diag::has_errors;
-use gcode_reshape::interp::{Item, Options, Section};
+use gcode_reshape::interp::{Item, Options, Rapids, Section};
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::front_end;
 use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
@@ -59,9 +60,10 @@ struct Canon {
     mm: [f64; 3],
 }
 
-/// rs274 run on `path`. It writes `executing` to stderr once it has started; a run that ends
-/// without it died before reading a line (seen once in CI, with nothing printed), which says
-/// nothing of the program: such a run is made again, at most twice, with a note.
+/// rs274 run on `path`. A run that ends before it started (it writes `executing` to stderr
+/// once it has; seen once in CI, with nothing printed) or dies of a signal (a SIGBUS seen on a
+/// loaded machine) says nothing of the program, which rs274 refuses with exit 1 and a
+/// message: such a run is made again, at most twice, with a note.
 fn run_rs274(rs274: &Path, path: &Path, tools: &Path) -> Result<std::process::Output, String> {
     let mut attempt = 0;
     loop {
@@ -74,10 +76,10 @@ fn run_rs274(rs274: &Path, path: &Path, tools: &Path) -> Result<std::process::Ou
             .output()
             .map_err(|e| format!("rs274 does not run: {e}"))?;
         let started = String::from_utf8_lossy(&out.stderr).contains("executing");
-        if out.status.success() || started || attempt == 2 {
+        if out.status.success() || (started && out.status.code().is_some()) || attempt == 2 {
             return Ok(out);
         }
-        println!("note: rs274 on {} ended ({}) before it started; run again", path.display(), out.status);
+        println!("note: rs274 on {} ended ({}) without a verdict; run again", path.display(), out.status);
         attempt += 1;
     }
 }
@@ -230,7 +232,8 @@ fn check_clean(text: &str, sections: &[(&Section, usize)]) -> Result<(), String>
 
 /// Feed moves with a length, in mm: our own front end's reading of a program.
 fn our_feeds(text: &str) -> Vec<[f64; 3]> {
-    let (toolpath, _) = front_end(text, &Options::default());
+    // The output's G0s are rapids, not feed moves: read as the controller's.
+    let (toolpath, _) = front_end(text, &Options { rapids: Rapids::Controller, ..Options::default() });
     let mut out = Vec::new();
     for item in &toolpath.items {
         if let Item::Section(s) = item {
@@ -315,8 +318,21 @@ fn check_program(path: &Path, profiles: &[Profile], rs274: Option<&Path>, dir: &
         let traverses = |c: &[Canon]| {
             c.iter().filter(|m| m.kind == "STRAIGHT_TRAVERSE").map(|m| m.args.clone()).collect::<Vec<_>>()
         };
-        if traverses(input) != traverses(&output) {
-            failures.push(format!("{what}: rs274 reads other rapids in the output than in the input"));
+        // The controller's own rapids are the input's, in order; every other input rapid is a
+        // dense rapid of the output (SPEC.md "The whole timeline"), whose blocks end at its end.
+        let (ins, outs) = (traverses(input), traverses(&output));
+        let mut theirs = ins.iter();
+        if !outs.iter().all(|o| theirs.any(|i| i == o)) {
+            failures.push(format!("{what}: rs274 reads rapids in the output that the input does not make"));
+            continue;
+        }
+        let near =
+            |a: [f64; 3], b: [f64; 3]| (0..3).all(|k| (a[k] - b[k]).abs() <= 3e-3 || (a[k].is_nan() && b[k].is_nan()));
+        let mut written = output.iter();
+        if let Some(m) =
+            input.iter().filter(|m| m.kind == "STRAIGHT_TRAVERSE").find(|m| !written.any(|o| near(o.mm, m.mm)))
+        {
+            failures.push(format!("{what}: the input's rapid to {:?} is not in the output", m.mm));
             continue;
         }
         let mut feeds = Vec::new();

@@ -30,7 +30,9 @@ fn limit_ratios(t: &Trajectory, l: &Limits, feed: f64) -> (f64, f64, f64) {
     let dt = t.period_s;
     let (mut acc, mut speed, mut vel) = (0.0f64, 0.0f64, 0.0f64);
     for w in t.points.windows(2) {
-        speed = speed.max((v(&w[1]) - v(&w[0])).norm() / dt / feed.min(l.feed_max_mm_s));
+        if feed.is_finite() {
+            speed = speed.max((v(&w[1]) - v(&w[0])).norm() / dt / feed.min(l.feed_max_mm_s));
+        }
         for a in 0..AXES {
             vel = vel.max((w[1][a] - w[0][a]).abs() / dt / l.vel_max_mm_s[a]);
         }
@@ -338,7 +340,10 @@ fn every_corpus_program_is_planned_within_the_limits() {
                     match plan_section(s, &l) {
                         Err(e) => bad.push(format!("{path}: {}", e.message)),
                         Ok(t) => {
-                            let (acc, speed, vel) = limit_ratios(&t, &l, l.feed_max_mm_s);
+                            // A G0 is limited by each axis alone, not by the feed limit.
+                            let rapid = s.moves.iter().all(|m| m.feed == Feed::Rapid);
+                            let feed = if rapid { f64::INFINITY } else { l.feed_max_mm_s };
+                            let (acc, speed, vel) = limit_ratios(&t, &l, feed);
                             if acc > 1.01 || speed > 1.01 || vel > 1.01 {
                                 bad.push(format!(
                                     "{path} (line {}): acc {acc:.4} speed {speed:.4} vel {vel:.4}",

@@ -64,7 +64,6 @@ impl Interp<'_> {
         let feed = self.feed(w, b.span, motion)?;
         self.check_known(b.span, self.moved_axes(w, motion));
         self.set_known(w);
-        self.machine_known = true;
         // A zero-length move under G93 is a dwell of its programmed duration (a dense
         // program repeats a point while an axis holds still): it keeps its block.
         let timed = matches!(feed, Feed::InverseTime { .. });

@@ -94,6 +94,7 @@ impl Interp<'_> {
         s.output.feed = feed;
         s.moves.push(m);
         self.pos = [end.x, end.y, end.z];
+        self.machine_known = true;
     }
 
     /// A block that does not stop the machine: `verbatim` is its text as a passthrough block

@@ -117,15 +117,7 @@ pub(crate) fn pid_law_from<F: Friction + ?Sized>(
 /// Its coefficients come from the step itself on unit inputs, so applying it costs ten
 /// products and no division (the step divides by kd at every stage).
 fn substep_map(h: f64, m: &AxisModel) -> [[f64; 5]; 2] {
-    let step = |z: [f64; 5]| {
-        let (e, ie) = (z[0], z[1]);
-        let rhs = |u: f64, e: f64, ie: f64| ((u - m.kp * e - m.ki * ie) / m.kd, e);
-        let k1 = rhs(z[2], e, ie);
-        let k2 = rhs(z[3], e + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
-        let k3 = rhs(z[3], e + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
-        let k4 = rhs(z[4], e + h * k3.0, ie + h * k3.1);
-        (e + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0), ie + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1))
-    };
+    let step = |z: [f64; 5]| law_step(h, m, z[0], z[1], [z[2], z[3], z[4]]);
     let mut map = [[0.0; 5]; 2];
     for i in 0..5 {
         let mut z = [0.0; 5];
@@ -133,6 +125,17 @@ fn substep_map(h: f64, m: &AxisModel) -> [[f64; 5]; 2] {
         (map[0][i], map[1][i]) = step(z);
     }
     map
+}
+
+/// One RK4 step of length `h` of the PID law kd e' + kp e + ki ie = u, ie' = e, from (e, ie),
+/// with u at the step's start, middle and end (shared by stage 1 and the learning's inverse).
+fn law_step(h: f64, m: &AxisModel, e: f64, ie: f64, u: [f64; 3]) -> (f64, f64) {
+    let rhs = |u: f64, e: f64, ie: f64| ((u - m.kp * e - m.ki * ie) / m.kd, e);
+    let k1 = rhs(u[0], e, ie);
+    let k2 = rhs(u[1], e + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
+    let k3 = rhs(u[1], e + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
+    let k4 = rhs(u[2], e + h * k3.0, ie + h * k3.1);
+    (e + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0), ie + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1))
 }
 
 /// The sampled model the reshaper inverts: the twin's `servo::step` with the reshaper's
@@ -196,15 +199,10 @@ fn learn(r: &[f64], dt: f64, m: &AxisModel, out: &mut Vec<f64>) {
     let period = |e: f64, ie: f64, du0: f64, slope: f64| {
         let (mut e, mut ie) = (e, ie);
         let h = dt / STAGE1_SUBSTEPS as f64;
-        let rhs = |tau: f64, e: f64, ie: f64| ((du0 + slope * tau - m.kp * e - m.ki * ie) / m.kd, e);
+        let u = |tau: f64| du0 + slope * tau;
         for j in 0..STAGE1_SUBSTEPS {
             let t = j as f64 * h;
-            let k1 = rhs(t, e, ie);
-            let k2 = rhs(t + 0.5 * h, e + 0.5 * h * k1.0, ie + 0.5 * h * k1.1);
-            let k3 = rhs(t + 0.5 * h, e + 0.5 * h * k2.0, ie + 0.5 * h * k2.1);
-            let k4 = rhs(t + h, e + h * k3.0, ie + h * k3.1);
-            e += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-            ie += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+            (e, ie) = law_step(h, m, e, ie, [u(t), u(t + 0.5 * h), u(t + h)]);
         }
         (e, ie)
     };
@@ -289,6 +287,109 @@ pub(crate) fn refine<F: Friction + ?Sized>(
     cmd.copy_from_slice(&best_cmd);
     out.residual_mm = best;
     (out, best_states)
+}
+
+/// Samples after a stretch the iteration left beyond its tolerance that [`repair`] solves too.
+const REPAIR_MARGIN: usize = 20;
+/// Longest stretch [`repair`] solves sample by sample (on the Test 2 machine the alternating
+/// mode of a one-step-ahead inversion grows by 1.6% a period: 1.016^300 is about 100).
+const REPAIR_MAX: usize = 300;
+
+/// Where the learning iteration could not meet the samples (the few periods after an axis
+/// that stood breaks away, in the Stribeck band, where its linear inverse is wrong and an
+/// update that helps there hurts elsewhere): each stretch of samples beyond `tol_mm`, and
+/// `REPAIR_MARGIN` samples after it, is solved one step ahead, X_k the root of
+/// x_model(t_k; X_k) = x_k as in [`land`]. A solved stretch is kept only where it leaves a
+/// smaller residual over itself and the `REPAIR_MARGIN` samples after it than the command it
+/// replaces (one step ahead excites the alternating mode of the Test 2 machine, which grows
+/// 1.6% a period). The samples between stretches keep their command. Runs the model once up
+/// to `m_end` (the landing's last sample; the landing itself is [`land`]'s) and updates
+/// `states`. Returns the largest residual left before the landing.
+pub(crate) fn repair<F: Friction + ?Sized>(
+    x: &[f64],
+    cmd: &mut [f64],
+    model: &Sampled<F>,
+    states: &mut [AxisState],
+    tol_mm: f64,
+    m_end: usize,
+) -> f64 {
+    let last = m_end.saturating_sub(LANDING + 1).min(states.len().saturating_sub(1)).min(cmd.len().saturating_sub(1));
+    // The stretches, from the iteration's residual: [a, b) each.
+    let mut stretches = Vec::new();
+    let mut k = 1;
+    while k <= last {
+        if (x[k] - states[k].x).abs() <= tol_mm {
+            k += 1;
+            continue;
+        }
+        let a = k;
+        let mut b = k + 1;
+        while b <= last && b < a + REPAIR_MAX && (b - k) <= REPAIR_MARGIN {
+            if (x[b] - states[b].x).abs() > tol_mm {
+                k = b;
+            }
+            b += 1;
+        }
+        stretches.push((a, b));
+        k = b;
+    }
+    let step = |s: &AxisState, x0: f64, x1: f64| {
+        let mut s = *s;
+        servo::step_with(model.m, model.f, &mut s, x0, x1, model.dt, model.substeps);
+        s
+    };
+    // The largest residual from sample `a` to `until` (exclusive) of the command `c`, whose
+    // first value is sample a - 1's, run from state `s`.
+    let run_from = |c: &[f64], s: AxisState, a: usize, until: usize, out: &mut Vec<AxisState>| {
+        out.clear();
+        let mut s = s;
+        let mut worst = 0.0f64;
+        for (w, xk) in c.windows(2).zip(&x[a..until]) {
+            s = step(&s, w[0], w[1]);
+            worst = worst.max((xk - s.x).abs());
+            out.push(s);
+        }
+        worst
+    };
+    let mut next = stretches.into_iter().peekable();
+    let mut solved = Vec::new();
+    let mut plain = Vec::new();
+    let mut k = 1;
+    while k <= last {
+        let Some(&(a, b)) = next.peek().filter(|&&(a, _)| a == k) else {
+            states[k] = step(&states[k - 1], cmd[k - 1], cmd[k]);
+            k += 1;
+            continue;
+        };
+        next.next();
+        let horizon = (b + REPAIR_MARGIN).min(last + 1);
+        let s0 = states[a - 1];
+        let before = run_from(&cmd[a - 1..horizon], s0, a, horizon, &mut plain);
+        let mut trial = cmd[a - 1..horizon].to_vec();
+        let mut s = s0;
+        for (i, xj) in (1..).zip(&x[a..b]) {
+            let g = |xk: f64| model.reach(&s, trial[i - 1], xk) - xj;
+            let g0 = g(trial[i]);
+            if g0.abs() > 1e-12 {
+                trial[i] = root_near(&g, trial[i], g0);
+            }
+            s = step(&s, trial[i - 1], trial[i]);
+        }
+        let after = run_from(&trial, s0, a, horizon, &mut solved);
+        let keep = if after < before {
+            cmd[a - 1..horizon].copy_from_slice(&trial);
+            &solved
+        } else {
+            &plain
+        };
+        states[a..horizon].copy_from_slice(keep);
+        k = horizon;
+    }
+    // The samples after the repaired part run on from the new states.
+    for k in last + 1..states.len().min(cmd.len()) {
+        states[k] = step(&states[k - 1], cmd[k - 1], cmd[k]);
+    }
+    (1..=last).map(|k| (x[k] - states[k].x).abs()).fold(0.0, f64::max)
 }
 
 /// Samples before the end of motion that [`land`] solves one by one.

@@ -136,8 +136,10 @@ impl Prediction {
 }
 
 /// Whether the reshaper can invert an axis's loop: both methods integrate the PID law
-/// kd e' + kp e + ki ∫e = u for e, which needs kd > 0 (a PI drive, kd = 0, is not inverted
-/// yet). `Err` says why, for a diagnostic.
+/// kd e' + kp e + ki ∫e = u for e, which needs kd > 0. A PI drive (kd = 0) is not inverted: the
+/// learning iteration's linear inverse then has no low-pass (e = (u - ki ∫e) / kp), its gain
+/// near the Nyquist frequency is some 240 times the loop's on the paper's machines, and the
+/// iteration diverges (measured: 18 mm on the butterfly). `Err` says why, for a diagnostic.
 pub fn invertible(m: &AxisModel) -> Result<(), String> {
     if m.kd > 0.0 && m.kp > 0.0 && m.J > 0.0 {
         return Ok(());
@@ -236,6 +238,14 @@ fn shape<F: Friction + ?Sized>(
         let (r, mut states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
         refinement = r;
         let m_end = stop - 1;
+        if refinement.residual_mm > opts.tolerance_mm {
+            // Kept only where it leaves the whole motion closer than the iteration did.
+            let (mut c, mut st) = (cmd.clone(), states.clone());
+            let left = exact::repair(xd, &mut c, &model, &mut st, opts.tolerance_mm, m_end);
+            if left < refinement.residual_mm {
+                (cmd, states, refinement.residual_mm) = (c, st, left);
+            }
+        }
         exact::land(xd, &mut cmd, &model, &mut states, m_end);
         cmd.truncate(m_end + 1);
         end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
