@@ -17,6 +17,8 @@ use crate::servo::{self, AxisModel, AxisState, Friction};
 pub const SETTLE_MAX_S: f64 = 2.0;
 /// An axis is settled once it stands within this of the rapid's end, mm (0.1 um)...
 const SETTLED_MM: f64 = 1e-4;
+/// Periods after which an axis that stands off the end counts as stuck there.
+const STUCK_PERIODS: usize = 20;
 /// ... for this many periods.
 const SETTLED_PERIODS: usize = 5;
 /// A section may start where the state says the axis stands within this, mm: farther, the
@@ -121,10 +123,16 @@ impl Timeline {
             for w in points.windows(2) {
                 servo::step(&t.model, t.friction, &mut s, w[0][a], w[1][a], dt, substeps);
             }
+            // Settled: standing within 0.1 um of the end for a few periods, or held off it by
+            // stiction for longer (the integrator then takes seconds to move it: the cut starts
+            // from there, the reshaper knowing it).
             let (mut still, mut k) = (0, 0);
-            while still < SETTLED_PERIODS && k < max {
+            let settled = |still: usize, s: &AxisState| {
+                still >= STUCK_PERIODS || (still >= SETTLED_PERIODS && (s.x - end[a]).abs() < SETTLED_MM)
+            };
+            while !settled(still, &s) && k < max {
                 servo::step(&t.model, t.friction, &mut s, end[a], end[a], dt, substeps);
-                still = if s.v == 0.0 && (s.x - end[a]).abs() < SETTLED_MM { still + 1 } else { 0 };
+                still = if s.v == 0.0 { still + 1 } else { 0 };
                 k += 1;
             }
             runs[a] = Some((s, k));

@@ -1,0 +1,90 @@
+//! The whole timeline (SPEC.md "The whole timeline"), measured with the digital twin in one
+//! continuous run of each program (rapids, dwells and sections; the drives never reset), on
+//! the hard cases of real jobs shipped as samples: an X/Y alternation, a long dwell between
+//! cuts, rapids between short cuts, a plunge, a circle at 1 mm/s while Z stands and a retract.
+//! The reshaper knows the friction only from each profile's trained SNN; the twin runs the
+//! true plant.
+
+use gcode_reshape::interp::{self, Rapids};
+use gcode_reshape::machine::{self, Profile};
+use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
+use gcode_reshape::pipeline::simulate::{SimulateOptions, simulate};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+const MACHINES: [&str; 3] = ["paper-test1", "paper-test2", "cam-3axis"];
+
+fn profile(name: &str) -> Profile {
+    machine::load(&std::fs::read_to_string(format!("{ROOT}/machines/{name}.toml")).unwrap()).unwrap()
+}
+
+fn sample(name: &str) -> String {
+    std::fs::read_to_string(format!("{ROOT}/samples/{name}.nc")).unwrap()
+}
+
+/// The largest tracking error over the cuts of a continuous run, um, over every axis.
+fn worst_um(src: &str, p: &Profile, reshape: bool, rapids: Rapids) -> f64 {
+    let interp = interp::Options { rapids, ..interp::Options::default() };
+    let options = SimulateOptions {
+        reshape: reshape.then(|| PostOptions { interp, ..Default::default() }),
+        interp,
+        ..Default::default()
+    };
+    let out = simulate(src, p, &options, &mut |_, _| {}).unwrap_or_else(|d| panic!("{d:?}"));
+    out.axes.iter().map(|a| a.max_um).fold(0.0, f64::max)
+}
+
+#[test]
+fn hard_cases_of_real_jobs_in_one_continuous_run() {
+    // Bounds with some room over what is measured (README "Results"): alternate 0.82 um,
+    // dwell-between 0.14 um, short-cuts 0.68 um, plunge-cut-retract 1.2 to 2.4 um (its Z retract
+    // after a standstill of a minute: above the 1 um target, see the README).
+    let cases = [("alternate", 1.0), ("dwell-between", 0.5), ("short-cuts", 1.0), ("plunge-cut-retract", 3.0)];
+    for machine in MACHINES {
+        let p = profile(machine);
+        for (name, bound) in cases {
+            let src = sample(name);
+            let unshaped = worst_um(&src, &p, false, Rapids::Dense);
+            let reshaped = worst_um(&src, &p, true, Rapids::Dense);
+            println!("{name} on {machine}: unshaped {unshaped:.3} um, reshaped {reshaped:.3} um");
+            assert!(reshaped <= bound, "{name} on {machine}: {reshaped} um");
+            assert!(unshaped >= 40.0 * reshaped, "{name} on {machine}: {unshaped} against {reshaped} um");
+        }
+    }
+}
+
+#[test]
+fn dense_rapids_start_every_cut_where_the_rapid_left_it() {
+    // The rapids between short cuts, each the controller's or a dense section of ours.
+    let src = sample("short-cuts");
+    for machine in MACHINES {
+        let p = profile(machine);
+        let dense = worst_um(&src, &p, true, Rapids::Dense);
+        let controller = worst_um(&src, &p, true, Rapids::Controller);
+        println!("short-cuts on {machine}: dense rapids {dense:.3} um, the controller's {controller:.3} um");
+        assert!(dense * 10.0 < controller, "{machine}: {dense} against {controller} um");
+    }
+}
+
+#[test]
+fn controller_rapids_stop_and_settle_before_the_cut() {
+    let p = profile("paper-test1");
+    let src = sample("short-cuts");
+    let interp = interp::Options { rapids: Rapids::Controller, ..interp::Options::default() };
+    let out =
+        post_with(&src, &p, &PostOptions { interp, ..Default::default() }, Keep::Nothing, &mut |_, _| {}).unwrap();
+    let lines: Vec<&str> = out.text.lines().collect();
+    // Every G0 is written as the program wrote it, and a dwell follows it at once.
+    let rapids: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].starts_with("G0 ")).collect();
+    assert_eq!(rapids.len(), 7, "{}", out.text);
+    for &i in &rapids {
+        assert!(lines[i + 1].starts_with("G4 P"), "{}: {}", lines[i], lines[i + 1]);
+    }
+    // The first rapid's start is not known: a stop alone. The others wait for the model to stand.
+    assert_eq!(out.dwells.len(), 7);
+    assert_eq!(out.dwells[0], 0.0);
+    assert!(out.dwells[1..].iter().all(|&s| s > 0.0 && s <= 2.0), "{:?}", out.dwells);
+    // --no-reshape writes the same sections with no settling dwell, the stops alone.
+    let plain = PostOptions { no_reshape: true, interp, ..Default::default() };
+    let out = post_with(&src, &p, &plain, Keep::Nothing, &mut |_, _| {}).unwrap();
+    assert!(out.dwells.iter().all(|&s| s == 0.0), "{:?}", out.dwells);
+}
