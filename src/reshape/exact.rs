@@ -291,6 +291,8 @@ pub(crate) fn refine<F: Friction + ?Sized>(
 
 /// Samples after a stretch the iteration left beyond its tolerance that [`repair`] solves too.
 const REPAIR_MARGIN: usize = 20;
+/// Samples after a stretch over which [`repair`] compares the solved command with the old one.
+const REPAIR_HORIZON: usize = 2000;
 /// Longest stretch [`repair`] solves sample by sample (on the Test 2 machine the alternating
 /// mode of a one-step-ahead inversion grows by 1.6% a period: 1.016^300 is about 100).
 const REPAIR_MAX: usize = 300;
@@ -300,8 +302,8 @@ const REPAIR_MAX: usize = 300;
 /// update that helps there hurts elsewhere): each stretch of samples beyond `tol_mm`, and
 /// `REPAIR_MARGIN` samples after it, is solved one step ahead, X_k the root of
 /// x_model(t_k; X_k) = x_k as in [`land`]. A solved stretch is kept only where it leaves a
-/// smaller residual over itself and the `REPAIR_MARGIN` samples after it than the command it
-/// replaces (one step ahead excites the alternating mode of the Test 2 machine, which grows
+/// smaller residual over itself and the samples after it, up to the next stretch, than the
+/// command it replaces (one step ahead excites the alternating mode of the Test 2 machine, which grows
 /// 1.6% a period). The samples between stretches keep their command. Runs the model once up
 /// to `m_end` (the landing's last sample; the landing itself is [`land`]'s) and updates
 /// `states`. Returns the largest residual left before the landing.
@@ -362,7 +364,10 @@ pub(crate) fn repair<F: Friction + ?Sized>(
             continue;
         };
         next.next();
-        let horizon = (b + REPAIR_MARGIN).min(last + 1);
+        // Judged up to the next stretch (at most `REPAIR_HORIZON` samples on): what a stretch
+        // leaves behind shows after it, where the old command goes on.
+        let following = next.peek().map_or(last + 1, |&(a, _)| a);
+        let horizon = following.min(b + REPAIR_HORIZON).max(b).min(last + 1);
         let s0 = states[a - 1];
         let before = run_from(&cmd[a - 1..horizon], s0, a, horizon, &mut plain);
         let mut trial = cmd[a - 1..horizon].to_vec();
