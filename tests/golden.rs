@@ -201,7 +201,12 @@ fn samples_match_their_golden_outputs() {
 fn frame(text: &str) -> Vec<(&str, Option<usize>)> {
     let mut in_section: Option<usize> = None;
     let mut out = Vec::new();
+    let mut after_rapid = false;
     for l in text.lines().skip(1) {
+        // The dwell after the controller's G0 settles the reshaper's model (SPEC.md): its
+        // length is the reshaped run's own, the planned run's a stop alone.
+        let l = if after_rapid && l.starts_with("G4 P") { "G4 P(settling)" } else { l };
+        after_rapid = l.starts_with("G0 ") || l.starts_with("G00 ");
         match l {
             l if l.starts_with("G1 ") => {
                 if let Some(n) = in_section.as_mut() {

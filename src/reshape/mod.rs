@@ -222,7 +222,7 @@ fn shape<F: Friction + ?Sized>(
     opts: &Options,
     start: AxisState,
 ) -> Reshaped {
-    let (e, mut end) = match method {
+    let (e, end) = match method {
         Method::Paper => paper::errors(xd, dt, m, f),
         Method::Exact => exact::pid_law_from(xd, dt, m, f, tail::EndState { e: xd[0] - start.x, ie: start.ie }),
     };
@@ -231,31 +231,65 @@ fn shape<F: Friction + ?Sized>(
     let mut refinement = Refinement::default();
     let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
     let model = exact::Sampled { m, f, dt, substeps, start: Some(start) };
-    // The model's state at the last sample of the motion, where the tail starts.
-    let mut landed = None;
-    if method == Method::Exact {
-        // The exact method lands the axis at rest on the first sample at the end point.
-        let (r, mut states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
-        refinement = r;
-        let m_end = stop - 1;
-        if refinement.residual_mm > opts.tolerance_mm {
-            // Kept only where it leaves the whole motion closer than the iteration did.
-            let (mut c, mut st) = (cmd.clone(), states.clone());
-            let left = exact::repair(xd, &mut c, &model, &mut st, opts.tolerance_mm, m_end);
-            if left < refinement.residual_mm {
-                (cmd, states, refinement.residual_mm) = (c, st, left);
-            }
-        }
-        exact::land(xd, &mut cmd, &model, &mut states, m_end);
-        cmd.truncate(m_end + 1);
-        end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
-        landed = Some((m_end, states[m_end]));
-    }
     let kakt = m.ka * m.kt;
     let u_hold = opts.hold_fraction * f.breakaway(1.0).min(f.breakaway(-1.0)) / kakt;
     let max_tail = (opts.max_tail_s / dt).ceil() as usize;
-    let tail = tail::settle(m, dt, end, u_hold, opts.settle_mm, max_tail);
-    cmd.extend(tail.iter().map(|e| x_end + e));
+    let with_tail = |cmd: &mut Vec<f64>, end: tail::EndState| {
+        let tail = tail::settle(m, dt, end, u_hold, opts.settle_mm, max_tail);
+        cmd.extend(tail.iter().map(|e| x_end + e));
+    };
+    let step = |s: &mut AxisState, x0: f64, x1: f64| crate::servo::step_with(m, f, s, x0, x1, dt, substeps);
+    // The model's state at sample `stepped_to` of the command.
+    let (end_state, stepped_to);
+    if method == Method::Exact {
+        // The exact method lands the axis at rest on the first sample at the end point, then
+        // the tail brings the command back. `finish` does both on a refined command and runs
+        // the model from before the landing to the tail's end: the state it leaves, and the
+        // largest error there (a command the learning could not see beyond its samples shows
+        // it: the alternating mode of the Test 2 machine).
+        let m_end = stop - 1;
+        let finish = |mut cmd: Vec<f64>, mut states: Vec<AxisState>| {
+            exact::land(xd, &mut cmd, &model, &mut states, m_end);
+            cmd.truncate(m_end + 1);
+            let landed = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
+            with_tail(&mut cmd, landed);
+            let from = m_end.saturating_sub(exact::LANDING + 1);
+            let mut s = states[from];
+            let mut worst = 0.0f64;
+            for k in from + 1..cmd.len() {
+                step(&mut s, cmd[k - 1], cmd[k]);
+                worst = worst.max((xd.get(k).unwrap_or(&x_end) - s.x).abs());
+            }
+            (cmd, s, worst)
+        };
+        let (r, states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
+        refinement = r;
+        let repaired = (refinement.residual_mm > opts.tolerance_mm).then(|| {
+            let (mut c, mut st) = (cmd.clone(), states.clone());
+            let left = exact::repair(xd, &mut c, &model, &mut st, opts.tolerance_mm, m_end);
+            (c, st, left)
+        });
+        let plain = finish(cmd, states);
+        // The repair is kept only where the whole motion, landing and tail included, is
+        // closer than without it.
+        let chosen = match repaired {
+            Some((c, st, left)) if left < refinement.residual_mm => {
+                let fixed = finish(c, st);
+                if left.max(fixed.2) < refinement.residual_mm.max(plain.2) {
+                    refinement.residual_mm = left;
+                    fixed
+                } else {
+                    plain
+                }
+            }
+            _ => plain,
+        };
+        (cmd, end_state) = (chosen.0, chosen.1);
+        stepped_to = cmd.len() - 1;
+    } else {
+        with_tail(&mut cmd, end);
+        (end_state, stepped_to) = (start, 0);
+    }
     if cmd.len() < n {
         cmd.resize(n, x_end);
     }
@@ -265,10 +299,10 @@ fn shape<F: Friction + ?Sized>(
     let predicted_mm = opts.predict.then(|| {
         if method == Method::Exact { refinement.residual_mm } else { model_error(xd, x_end, &cmd, dt, m, f, opts) }
     });
-    // The state the command leaves: the model run on from the landing through the tail.
-    let (from, mut s) = landed.unwrap_or((0, start));
-    for w in cmd[from..].windows(2) {
-        crate::servo::step_with(m, f, &mut s, w[0], w[1], dt, substeps);
+    // The state the command leaves: the model run on to its end.
+    let mut s = end_state;
+    for w in cmd[stepped_to..].windows(2) {
+        step(&mut s, w[0], w[1]);
     }
     Reshaped { cmd, tail, refinement, predicted_mm, end: s }
 }
