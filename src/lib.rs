@@ -9,6 +9,7 @@ pub mod diag;
 pub mod emit;
 pub mod geometry;
 pub mod interp;
+pub mod linuxcnc;
 pub mod machine;
 pub mod pipeline;
 pub mod plan;

@@ -75,6 +75,24 @@ enum Command {
         #[arg(long, value_name = "friction.svg")]
         plot: Option<PathBuf>,
     },
+    /// Post-process a program into a job for LinuxCNC: the program, each dense section a
+    /// stream file beside it (JOB.N.stream) that M100 plays into the joints.
+    Linuxcnc {
+        /// The G-code program.
+        input: PathBuf,
+        #[command(flatten)]
+        post: PostArgs,
+        /// The job's program (its streams are written beside it).
+        #[arg(short = 'o', long = "output", value_name = "JOB.ngc")]
+        output: PathBuf,
+    },
+    /// Write the LinuxCNC 2.9 configuration of a profile (INI, HAL, M100, M101) into DIR.
+    LinuxcncConfig {
+        #[arg(long = "machine", value_name = "M.toml")]
+        machine: PathBuf,
+        #[arg(short = 'o', long = "output", value_name = "DIR")]
+        output: PathBuf,
+    },
     /// Parse and interpret only; print every diagnostic.
     Check {
         #[arg(required = true)]
@@ -162,6 +180,8 @@ fn main() -> ExitCode {
         Command::Train { machine, log, output, identify_dynamics, plot } => {
             cli::train::run(&machine, &log, output.as_deref(), identify_dynamics, plot.as_deref())
         }
+        Command::Linuxcnc { input, post, output } => cli::linuxcnc::job(&input, &post, &output),
+        Command::LinuxcncConfig { machine, output } => cli::linuxcnc::config(&machine, &output),
         Command::Check { inputs, block_delete, machine, dialect } => {
             cli::check::run(&inputs, block_delete, machine.as_deref(), dialect)
         }

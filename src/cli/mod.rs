@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod check;
+pub mod linuxcnc;
 pub mod post;
 pub mod simulate;
 pub mod train;

@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use gcode_reshape::machine::Profile;
 use gcode_reshape::pipeline::post::{Keep, PostOutput, post_with};
 use gcode_reshape::report;
 
@@ -14,14 +15,7 @@ use crate::PostArgs;
 pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
     let (_, profile) = load_profile(&args.machine)?;
     let src = read_text(input)?;
-    let report_kind = match &args.report {
-        None => None,
-        Some(r) => match r.extension().and_then(|e| e.to_str()) {
-            Some("json") => Some(false),
-            Some("svg") => Some(true),
-            _ => return Err(file_error(r, "the report must be a .json or .svg file")),
-        },
-    };
+    let report_kind = report_kind(args)?;
     let options = post_options(args, &profile);
     let mut bar = MotionProgress::new("post").hidden(args.quiet);
     // Each section is dropped once written; the report's figures are gathered as the job goes.
@@ -42,11 +36,28 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
     let Some((path, svg)) = args.report.as_deref().zip(report_kind) else {
         return write_output(output, out.text.as_bytes());
     };
-    let r = out.report(&profile);
-    let report = if svg { report::svg(&r) } else { report::json(&r) };
+    let report = report_text(&out, &profile, svg);
     // The program and its report are written together or not at all.
     match output.filter(|o| o.as_os_str() != "-") {
         Some(o) => write_all_atomic(&[(o, out.text.as_bytes()), (path, report.as_bytes())]),
         None => write_all_atomic(&[(path, report.as_bytes())]).and_then(|()| write_output(None, out.text.as_bytes())),
     }
+}
+
+/// Whether `--report` asks for an SVG (`Some(true)`), a JSON (`Some(false)`) or nothing.
+pub fn report_kind(args: &PostArgs) -> Result<Option<bool>, Failed> {
+    match &args.report {
+        None => Ok(None),
+        Some(r) => match r.extension().and_then(|e| e.to_str()) {
+            Some("json") => Ok(Some(false)),
+            Some("svg") => Ok(Some(true)),
+            _ => Err(file_error(r, "the report must be a .json or .svg file")),
+        },
+    }
+}
+
+/// The report's text, SVG or JSON.
+pub fn report_text(out: &PostOutput, profile: &Profile, svg: bool) -> String {
+    let r = out.report(profile);
+    if svg { report::svg(&r) } else { report::json(&r) }
 }

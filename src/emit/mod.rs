@@ -87,7 +87,7 @@ pub fn pass(out: &mut String, p: &Pass) {
 /// How coordinates are rounded, as (program units per mm, last written digits per unit).
 /// SPEC.md: `decimals` digits in every emitted coordinate, inches too (4 decimals of an inch
 /// are 2.54 um: a G20 profile wants decimals = 5).
-fn quantum(inch: bool, decimals: u32) -> (f64, f64) {
+pub fn quantum(inch: bool, decimals: u32) -> (f64, f64) {
     (if inch { 1.0 / 25.4 } else { 1.0 }, 10f64.powi(decimals as i32))
 }
 

@@ -1,0 +1,130 @@
+"""Shared by M100 and M101: gcode-reshape's streams on LinuxCNC 2.9 (template:
+machines/linuxcnc/gr_stream.py, copied as it stands into each configuration).
+
+A stream file (JOB.N.stream beside the program JOB.ngc) holds `#` lines, one naming the
+columns (`# columns: x y z active feed`), then one row per servo period: each joint's
+position in program coordinates (mm), `active` (1: the stream drives the joints) and `feed`
+(1: the row belongs to a feed move of the program).
+"""
+import os
+import subprocess
+import sys
+import time
+
+import hal
+import linuxcnc
+
+# How far motion may stand from the stream's start or end at a hand-over, mm.
+TOL_MM = 1e-6
+AXIS_LETTERS = "xyzabcuvw"
+
+
+LOG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "gr_stream.log")
+
+
+def say(code, msg):
+    """To stderr and to gr_stream.log beside the M-codes (every stream's start, end, refusal)."""
+    line = f"{time.strftime('%Y-%m-%d %H:%M:%S')} {code}: {msg}"
+    print(line, file=sys.stderr, flush=True)
+    try:
+        with open(LOG, "a") as f:
+            print(line, file=f)
+    except OSError:
+        pass
+
+
+def stat():
+    s = linuxcnc.stat()
+    s.poll()
+    return s
+
+
+_component = []
+
+
+def get(pin):
+    """A pin's or signal's value, a float at full precision (halcmd prints 7 digits)."""
+    if not _component:
+        # The hal module reads values only from a process with a component of its own.
+        _component.append(hal.component(f"gr-m-code-{os.getpid()}"))
+    return hal.get_value(pin)
+
+
+def setp(pin, value):
+    subprocess.run(["halcmd", "setp", pin, str(value)], check=True)
+
+
+def sets(signal, value):
+    subprocess.run(["halcmd", "sets", signal, str(value)], check=True)
+
+
+def stream_path(program, n):
+    """The stream file of `M100 P<n>`: beside the program, its name without the extension."""
+    stem, _ = os.path.splitext(program)
+    return f"{stem}.{n}.stream"
+
+
+def read_stream(path):
+    """(axis letters, quantum of its digits in mm, rows of floats): refuses a file without
+    its columns line."""
+    axes, quantum, rows = None, 0.0, []
+    with open(path) as f:
+        for line in f:
+            if line.startswith("# quantum_mm:"):
+                quantum = float(line.split(":", 1)[1])
+            elif line.startswith("# columns:"):
+                cols = line.split(":", 1)[1].split()
+                if cols[-2:] != ["active", "feed"]:
+                    raise ValueError(f"{path}: unexpected columns {cols}")
+                axes = cols[:-2]
+            elif line.strip() and not line.startswith("#"):
+                rows.append([float(v) for v in line.split()])
+    if axes is None:
+        raise ValueError(f"{path}: no `# columns:` line (not a gcode-reshape stream)")
+    bad = [i for i, r in enumerate(rows) if len(r) != len(axes) + 2]
+    if bad:
+        raise ValueError(f"{path}: row {bad[0] + 1} has not {len(axes) + 2} columns")
+    return axes, quantum, rows
+
+
+def refuse(code, msg):
+    """Stops the program before anything is streamed: the drives still follow motion."""
+    say(code, msg)
+    c = linuxcnc.command()
+    c.error_msg(f"{code}: {msg}")
+    c.abort()
+    sys.exit(1)
+
+
+def wait_for(pred, timeout_s):
+    t = time.time()
+    while time.time() - t < timeout_s:
+        if pred():
+            return True
+        time.sleep(0.002)
+    return False
+
+
+def push(text):
+    """Rows into the streamer's FIFO (it plays them from the next servo period)."""
+    subprocess.run(["halstreamer", "-c", "0"], input=text, text=True, check=True)
+
+
+def hand_back_at_once(code, msg, joints):
+    """Stops a stream at once: the rows stop (the drive holds its last one: an instantaneous
+    stop), estop through gr-stream-fault (motion disabled, the drive holds the axis position),
+    then the FIFO is emptied and one row with active = 0 hands the joints back to motion."""
+    say(code, msg)
+    setp("streamer.0.enable", 0)
+    sets("gr-stream-fault", 1)
+    wait_for(lambda: not get("motion.motion-enabled"), 5)
+    setp("streamer.0.enable", 1)
+    wait_for(lambda: get("streamer.0.curr-depth") == 0, 60)
+    push(" ".join(["0"] * (joints + 2)) + "\n")
+    wait_for(lambda: not get("gr-select.in0"), 2)
+    sets("gr-stream-fault", 0)
+    try:
+        linuxcnc.command().error_msg(f"{code}: {msg}")
+    except linuxcnc.error:
+        pass
+    sys.exit(2)

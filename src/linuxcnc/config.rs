@@ -1,0 +1,254 @@
+//! The LinuxCNC 2.9 configuration of a profile: INI, HAL and the stream M-codes, filled in from
+//! the templates under machines/linuxcnc/ (servo period = `period_ms`, one joint per axis with
+//! its limits and following-error bounds).
+
+use std::fmt;
+
+use crate::machine::{AxisProfile, Profile};
+use crate::{AXIS_KEYS, AXIS_NAMES};
+
+const INI: &str = include_str!("../../machines/linuxcnc/machine.ini.in");
+const AXIS_INI: &str = include_str!("../../machines/linuxcnc/axis.ini.in");
+const HAL: &str = include_str!("../../machines/linuxcnc/machine.hal.in");
+const JOINT_HAL: &str = include_str!("../../machines/linuxcnc/joint.hal.in");
+const M100: &str = include_str!("../../machines/linuxcnc/M100");
+const M101: &str = include_str!("../../machines/linuxcnc/M101");
+const STREAM_PY: &str = include_str!("../../machines/linuxcnc/gr_stream.py");
+
+/// Rows the streamer's FIFO holds ahead of the one playing (M100 refills it while it plays).
+pub const STREAM_DEPTH: usize = 16384;
+/// Travel written where the profile has no `travel_mm`: soft limits that never bind.
+const NO_TRAVEL_MM: [f64; 2] = [-100_000.0, 100_000.0];
+/// FERROR: this many servo periods of travel at the axis's top speed.
+const FERROR_PERIODS: f64 = 10.0;
+
+/// One file of a configuration: its name in the configuration's folder and its text.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfigFile {
+    pub name: String,
+    pub text: String,
+    /// A program LinuxCNC runs (the M-codes): to be written executable.
+    pub executable: bool,
+}
+
+/// Why a profile has no LinuxCNC configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ConfigError {
+    /// LinuxCNC's servo period is a whole number of nanoseconds.
+    ServoPeriod {
+        period_ms: f64,
+    },
+    NoAxis,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        match self {
+            ConfigError::ServoPeriod { period_ms } => write!(
+                f,
+                "`period_ms` = {period_ms} is not a whole number of nanoseconds, which LinuxCNC's SERVO_PERIOD needs"
+            ),
+            ConfigError::NoAxis => {
+                write!(f, "the profile has no axis: a LinuxCNC configuration needs one joint at least")
+            }
+        }
+    }
+}
+
+/// The name the configuration's files start with: the profile's name, with anything but
+/// letters, digits, `-`, `_` and `.` made `_`.
+pub fn base_name(profile: &Profile) -> String {
+    let name: String =
+        profile.name.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect();
+    if name.is_empty() { "machine".into() } else { name }
+}
+
+/// The files of the configuration, in a fixed order: `NAME.ini`, `NAME.hal`, `NAME.tbl`,
+/// `M100`, `M101`, `gr_stream.py`.
+pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
+    let servo_ns = (profile.period_ms * 1e6).round();
+    if !(servo_ns >= 1.0 && (profile.period_ms * 1e6 - servo_ns).abs() < 1e-6) {
+        return Err(ConfigError::ServoPeriod { period_ms: profile.period_ms });
+    }
+    let axes: Vec<(usize, &AxisProfile)> =
+        profile.axes.iter().enumerate().filter_map(|(a, ax)| ax.as_ref().map(|ax| (a, ax))).collect();
+    if axes.is_empty() {
+        return Err(ConfigError::NoAxis);
+    }
+    let name = base_name(profile);
+    let version = env!("CARGO_PKG_VERSION").to_string();
+    let max = |f: fn(&AxisProfile) -> f64| axes.iter().map(|(_, ax)| f(ax)).fold(0.0, f64::max);
+    let mut axis_ini = String::new();
+    let mut joint_hal = String::new();
+    for (j, &(a, ax)) in axes.iter().enumerate() {
+        let [lo, hi] = ax.travel_mm.unwrap_or(NO_TRAVEL_MM);
+        let ferror = FERROR_PERIODS * ax.vel_max_mm_s * profile.period_s();
+        axis_ini.push_str(&fill(
+            AXIS_INI,
+            &[
+                ("AXIS", AXIS_NAMES[a].to_string()),
+                ("JOINT", j.to_string()),
+                ("VEL", ax.vel_max_mm_s.to_string()),
+                ("ACC", ax.acc_max_mm_s2.to_string()),
+                ("MIN", lo.to_string()),
+                ("MAX", hi.to_string()),
+                ("HOME", 0f64.clamp(lo, hi).to_string()),
+                ("FERROR", ferror.to_string()),
+                ("MIN_FERROR", (ferror / 10.0).to_string()),
+            ],
+        ));
+        joint_hal.push_str(&fill(
+            JOINT_HAL,
+            &[("JOINT", j.to_string()), ("AXIS", AXIS_NAMES[a].to_string()), ("L", AXIS_KEYS[a].to_string())],
+        ));
+    }
+    let letters: Vec<String> = axes.iter().map(|&(a, _)| AXIS_NAMES[a].to_string()).collect();
+    let keys: Vec<&str> = axes.iter().map(|&(a, _)| AXIS_KEYS[a]).collect();
+    let per_axis = |parts: &[&str]| {
+        let names: Vec<String> = keys.iter().flat_map(|k| parts.iter().map(move |p| format!("gr-{p}-{k}"))).collect();
+        names.join(",")
+    };
+    let ini = fill(
+        INI,
+        &[
+            ("NAME", name.clone()),
+            ("VERSION", version.clone()),
+            ("SERVO_NS", (servo_ns as u64).to_string()),
+            ("COORDS", letters.join(" ")),
+            ("KINS_COORDS", letters.concat()),
+            ("JOINTS", axes.len().to_string()),
+            ("TRAJ_VEL", max(|ax| ax.vel_max_mm_s).to_string()),
+            ("TRAJ_ACC", max(|ax| ax.acc_max_mm_s2).to_string()),
+            ("AXES", axis_ini),
+        ],
+    );
+    let hal = fill(
+        HAL,
+        &[
+            ("NAME", name.clone()),
+            ("VERSION", version),
+            ("DEPTH", STREAM_DEPTH.to_string()),
+            ("CFG", format!("{}bb", "f".repeat(axes.len()))),
+            ("ACTIVE", axes.len().to_string()),
+            ("FEED", (axes.len() + 1).to_string()),
+            ("MUX2", per_axis(&["drive", "gate", "sim"])),
+            ("SUM2", per_axis(&["back", "fb"])),
+            ("JOINTS", joint_hal),
+        ],
+    );
+    let file = |name: String, text: &str, executable| ConfigFile { name, text: text.to_string(), executable };
+    Ok(vec![
+        file(format!("{name}.ini"), &ini, false),
+        file(format!("{name}.hal"), &hal, false),
+        // LinuxCNC needs a tool table; the job's tools are the machinist's to enter.
+        file(format!("{name}.tbl"), "T1 P1 Z0 D0 ;placeholder\n", false),
+        file("M100".into(), M100, true),
+        file("M101".into(), M101, true),
+        file("gr_stream.py".into(), STREAM_PY, false),
+    ])
+}
+
+/// `template` with each `{{KEY}}` replaced by its value.
+fn fill(template: &str, values: &[(&str, String)]) -> String {
+    let mut out = template.to_string();
+    for (key, value) in values {
+        out = out.replace(&format!("{{{{{key}}}}}"), value);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::machine;
+
+    const PROFILE: &str = include_str!("../../machines/paper-test1.toml");
+
+    fn files(profile: &Profile) -> Vec<ConfigFile> {
+        let files = config(profile).unwrap();
+        for f in &files {
+            assert!(!f.text.contains("{{"), "{}: a placeholder is left: {}", f.name, f.text);
+        }
+        files
+    }
+
+    fn text<'a>(files: &'a [ConfigFile], name: &str) -> &'a str {
+        &files.iter().find(|f| f.name == name).unwrap_or_else(|| panic!("no {name}")).text
+    }
+
+    fn check(ini_or_hal: &str, expected_lines: &[&str]) {
+        for l in expected_lines {
+            assert!(ini_or_hal.lines().any(|x| x.trim() == *l), "no line `{l}` in\n{ini_or_hal}");
+        }
+    }
+
+    #[test]
+    fn the_paper_machine() {
+        let profile = machine::load(PROFILE).unwrap();
+        let files = files(&profile);
+        let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["paper-test1.ini", "paper-test1.hal", "paper-test1.tbl", "M100", "M101", "gr_stream.py"]);
+        assert_eq!(files.iter().filter(|f| f.executable).count(), 2);
+        let ini = text(&files, "paper-test1.ini");
+        check(
+            ini,
+            &[
+                "SERVO_PERIOD = 1000000",
+                "COORDINATES = X Y Z",
+                "KINEMATICS = trivkins coordinates=XYZ",
+                "JOINTS = 3",
+                "[AXIS_Z]",
+                "[JOINT_2]",
+                "MAX_ACCELERATION = 3000",
+                "FERROR = 1.5",
+                "MIN_FERROR = 0.15",
+                "MIN_LIMIT = -100000",
+                "HALFILE = paper-test1.hal",
+            ],
+        );
+        let hal = text(&files, "paper-test1.hal");
+        check(
+            hal,
+            &[
+                "loadrt streamer depth=16384 cfg=fffbb",
+                "net gr-stream-active streamer.0.pin.3 => gr-select.in0",
+                "net gr-stream-feed   streamer.0.pin.4 => gr-feed.in1",
+                "net gr-fb-z       gr-fb-z.out => joint.2.motor-pos-fb",
+                "loadrt sum2 names=gr-back-x,gr-fb-x,gr-back-y,gr-fb-y,gr-back-z,gr-fb-z",
+            ],
+        );
+        assert_eq!(files, config(&profile).unwrap(), "the same configuration every time");
+    }
+
+    #[test]
+    fn any_valid_profile_two_axes_and_travel() {
+        let mut profile = machine::load(PROFILE).unwrap();
+        profile.name = "my mill/2".into();
+        profile.period_ms = 0.25;
+        profile.axes[1] = None;
+        profile.axes[0].as_mut().unwrap().travel_mm = Some([10.0, 300.0]);
+        let files = files(&profile);
+        assert_eq!(files[0].name, "my_mill_2.ini");
+        let ini = &files[0].text;
+        check(ini, &["SERVO_PERIOD = 250000", "COORDINATES = X Z", "KINEMATICS = trivkins coordinates=XZ"]);
+        check(ini, &["[JOINT_1]", "MIN_LIMIT = 10", "MAX_LIMIT = 300", "HOME = 10", "FERROR = 0.375"]);
+        check(
+            &files[1].text,
+            &[
+                "loadrt streamer depth=16384 cfg=ffbb",
+                "net gr-motion-z   joint.1.motor-pos-cmd => gr-drive-z.in0 gr-back-z.in0",
+            ],
+        );
+    }
+
+    #[test]
+    fn refuses_what_linuxcnc_cannot_run() {
+        let mut profile = machine::load(PROFILE).unwrap();
+        profile.period_ms = 1.0000000001;
+        let e = config(&profile).unwrap_err();
+        assert!(e.to_string().contains("`period_ms` = 1.0000000001 is not a whole number of nanoseconds"), "{e}");
+        profile.period_ms = 1.0;
+        profile.axes = [None, None, None];
+        assert_eq!(config(&profile).unwrap_err(), ConfigError::NoAxis);
+    }
+}

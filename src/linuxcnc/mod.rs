@@ -1,0 +1,33 @@
+//! LinuxCNC 2.9 as the controller: its configuration made from a profile (`config`), and a job
+//! that plays each dense section as a HAL stream into the joints, sample for sample (`job`),
+//! with everything else of the program run by LinuxCNC's interpreter in order.
+
+pub mod config;
+pub mod job;
+
+use crate::diag::Diagnostic;
+use crate::interp::{Item, Section};
+use crate::machine::Profile;
+use crate::pipeline::post::{Keep, PostOptions, PostOutput, post_with};
+use crate::pipeline::{Progress, front_end};
+
+pub use config::{ConfigError, ConfigFile, config};
+pub use job::{Job, Stream, stream_name};
+
+/// `post` for LinuxCNC: the post's job (its sections kept) and the job made of it, written to
+/// the file named `program`.
+pub fn post_job(
+    src: &str,
+    profile: &Profile,
+    options: &PostOptions,
+    program: &str,
+    progress: Progress,
+) -> Result<(PostOutput, Job), Vec<Diagnostic>> {
+    let out = post_with(src, profile, options, Keep::Sections, progress)?;
+    // The post keeps its sections' samples, not the interpreter's view of them: read it again.
+    let (toolpath, _) = front_end(src, &options.interp);
+    let sections: Vec<&Section> =
+        toolpath.items.iter().filter_map(|i| if let Item::Section(s) = i { Some(s) } else { None }).collect();
+    let job = job::job(&out.text, &sections, &out.sections, profile, program)?;
+    Ok((out, job))
+}

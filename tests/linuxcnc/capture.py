@@ -1,0 +1,39 @@
+"""tests/linuxcnc/play's last step: halsampler's rows to CAPTURE.csv (SPEC.md "LinuxCNC").
+
+usage: capture.py DRIVER.out.json CAPTURE.raw "x y z" PERIOD_NS OUT.csv
+The raw rows are `n`, each joint's drive command, the cut flag, halui's program-is-running;
+the CSV holds the rows from the first to the last with the program running, t = k * period.
+"""
+import json
+import sys
+
+out_json, raw, coords, period_ns, csv = sys.argv[1:]
+r = json.load(open(out_json))
+coords = coords.split()
+problems = []
+if r.get("failure"):
+    problems.append(r["failure"])
+if r["errors"]:
+    problems.append("LinuxCNC reported: " + " | ".join(r["errors"]))
+if not r.get("done"):
+    problems.append("the machine was not on at the program's end (estop or fault)")
+if r.get("overruns", 0) != 0:
+    problems.append(f"the capture lost rows (sampler overruns {r['overruns']})")
+rows = [line.split() for line in open(raw) if line.strip()]
+if not rows:
+    problems.append("no row captured")
+if problems:
+    sys.exit("play: " + "; ".join(problems))
+n = [int(x[0]) for x in rows]
+gaps = [i for i in range(1, len(n)) if n[i] != n[i - 1] + 1]
+if gaps:
+    sys.exit(f"play: the capture has a gap after sample {n[gaps[0] - 1]}")
+running = [i for i, x in enumerate(rows) if x[-1] == "1"]
+if not running:
+    sys.exit("play: the program never ran in the capture")
+period_s = int(period_ns) * 1e-9
+with open(csv, "w") as f:
+    f.write("t,x,y,z,feed\n")
+    for k, x in enumerate(rows[running[0] : running[-1] + 1]):
+        pos = {c: x[1 + j] for j, c in enumerate(coords)}
+        f.write("%.6f,%s,%s,%s,%s\n" % (k * period_s, pos.get("x", "0.000000"), pos.get("y", "0.000000"), pos.get("z", "0.000000"), x[-2]))
