@@ -1,0 +1,166 @@
+//! LinuxCNC plays a job sample for sample (SPEC.md "LinuxCNC", issue #13). Where LinuxCNC 2.9
+//! is installed (CI installs it; with `CI=true` its absence fails the test),
+//! `tests/linuxcnc/play` runs shipped samples through the job and configuration that
+//! `gcode-reshape linuxcnc` and `linuxcnc-config` write, and the capture must hold each
+//! computed command sample for sample, to its written digits, flagged `feed` 1 exactly there;
+//! the profile's twin (`servo::run` with its plant) driven by the capture must be within
+//! 0.1 um of the twin driven by the computed command. About real time: a few seconds per
+//! second of motion, so the samples here are the short ones.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use gcode_reshape::emit;
+use gcode_reshape::linuxcnc::{Job, post_job};
+use gcode_reshape::machine::{self, Profile};
+use gcode_reshape::pipeline::post::{PostOptions, PostOutput};
+use gcode_reshape::servo::{self, DEFAULT_SUBSTEPS};
+use gcode_reshape::{AXES, AXIS_NAMES};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// LinuxCNC's tools that the harness needs, or why they are not there.
+fn linuxcnc_missing() -> Option<String> {
+    for tool in ["linuxcnc", "halcmd", "halstreamer", "halsampler"] {
+        let found = Command::new("sh").args(["-c", &format!("command -v {tool}")]).output();
+        if !found.is_ok_and(|o| o.status.success()) {
+            return Some(format!("{tool} is not installed"));
+        }
+    }
+    None
+}
+
+/// One row of a capture, as written.
+struct Row {
+    pos: [String; AXES],
+    feed: bool,
+}
+
+fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
+    if let Some(why) = linuxcnc_missing() {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "CI=true but LinuxCNC is missing ({why}): .ci/run installs linuxcnc-uspace"
+        );
+        eprintln!("note: LinuxCNC not played ({why}); install linuxcnc-uspace to run this test");
+        return None;
+    }
+    let csv = std::env::temp_dir().join(format!("gr-linuxcnc-{}-{name}.csv", std::process::id()));
+    let out = Command::new(Path::new(ROOT).join("tests/linuxcnc/play"))
+        .args([sample, "--machine", machine, "-o"])
+        .arg(&csv)
+        .env("GCODE_RESHAPE", env!("CARGO_BIN_EXE_gcode-reshape"))
+        .current_dir(ROOT)
+        .output()
+        .expect("tests/linuxcnc/play runs");
+    assert!(out.status.success(), "play {sample} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).expect("the capture is written");
+    let _ = std::fs::remove_file(&csv);
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,x,y,z,feed"));
+    let rows: Vec<Row> = lines
+        .enumerate()
+        .map(|(k, l)| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f.len(), 5, "row {k}: {l}");
+            assert_eq!(f[0], format!("{:.6}", k as f64 * 1e-3), "row {k}: one row per servo period");
+            Row { pos: [f[1].into(), f[2].into(), f[3].into()], feed: f[4] == "1" }
+        })
+        .collect();
+    Some(rows)
+}
+
+/// The job as the harness wrote it, computed here again.
+fn computed(sample: &Path, profile: &Profile) -> (PostOutput, Job) {
+    let src = std::fs::read_to_string(sample).unwrap();
+    let options = PostOptions {
+        interp: gcode_reshape::interp::Options { dialect: profile.dialect, ..Default::default() },
+        ..Default::default()
+    };
+    post_job(&src, profile, &options, "job.ngc", &mut |_, _| {}).unwrap()
+}
+
+/// The runs of consecutive `feed` rows: (first row, length).
+fn feed_runs(rows: &[Row]) -> Vec<(usize, usize)> {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for (k, r) in rows.iter().enumerate() {
+        match runs.last_mut() {
+            Some((start, len)) if r.feed && *start + *len == k => *len += 1,
+            _ if r.feed => runs.push((k, 1)),
+            _ => {}
+        }
+    }
+    runs
+}
+
+fn check(sample: &str, machine: &str, name: &str) {
+    let Some(rows) = play(sample, machine, name) else { return };
+    let root = PathBuf::from(ROOT);
+    let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
+    let (out, job) = computed(&root.join(sample), &profile);
+    // The computed commands of the streamed cuts, as written (these samples are in mm).
+    let cuts: Vec<Vec<[f64; AXES]>> = out
+        .sections
+        .iter()
+        .map(|s| s.command())
+        .filter(|c| c.len() > 1 && emit::moved_axes(c).contains(&true))
+        .zip(&job.streams)
+        .filter(|(_, s)| s.feed)
+        .map(|(c, _)| c.iter().map(|p| p.map(|x| emit::written_mm(x, false, profile.decimals))).collect())
+        .collect();
+    let runs = feed_runs(&rows);
+    assert_eq!(runs.len(), cuts.len(), "{sample}: one run of feed rows per streamed cut");
+    for (i, (&(start, len), cut)) in runs.iter().zip(&cuts).enumerate() {
+        assert_eq!(len, cut.len(), "{sample}: cut {} plays its {} samples", i + 1, cut.len());
+        for (k, p) in cut.iter().enumerate() {
+            for a in 0..AXES {
+                let written = format!("{:.6}", p[a] + 0.0); // -0 is written 0
+                assert_eq!(
+                    rows[start + k].pos[a],
+                    written,
+                    "{sample}: cut {}, sample {k}, axis {}",
+                    i + 1,
+                    AXIS_NAMES[a]
+                );
+            }
+        }
+    }
+    // The twin: driven by the capture, and by the capture with each cut replaced by its
+    // computed command.
+    let period_s = profile.period_s();
+    for a in 0..AXES {
+        let Some(ax) = &profile.axes[a] else { continue };
+        let Some(plant) = &ax.plant else { continue };
+        let captured: Vec<f64> = rows.iter().map(|r| r.pos[a].parse().unwrap()).collect();
+        let mut exact = captured.clone();
+        for (&(start, _), cut) in runs.iter().zip(&cuts) {
+            for (k, p) in cut.iter().enumerate() {
+                exact[start + k] = p[a];
+            }
+        }
+        let run = |cmd: &[f64]| servo::run(&ax.model, &plant.stribeck, cmd, period_s, DEFAULT_SUBSTEPS).pos;
+        let (by_capture, by_command) = (run(&captured), run(&exact));
+        let worst = by_capture.iter().zip(&by_command).map(|(c, e)| (c - e).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-4, "{sample}: axis {}: the twins differ by {:.3} um", AXIS_NAMES[a], worst * 1e3);
+    }
+}
+
+#[test]
+fn butterfly_on_paper_test1() {
+    check("samples/butterfly.nc", "machines/paper-test1.toml", "butterfly-1");
+}
+
+#[test]
+fn butterfly_on_paper_test2() {
+    check("samples/butterfly.nc", "machines/paper-test2.toml", "butterfly-2");
+}
+
+#[test]
+fn corners_on_paper_test1() {
+    check("samples/corners.nc", "machines/paper-test1.toml", "corners");
+}
+
+#[test]
+fn helix_on_paper_test1() {
+    check("samples/helix.nc", "machines/paper-test1.toml", "helix");
+}
