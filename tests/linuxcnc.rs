@@ -98,33 +98,44 @@ fn check(sample: &str, machine: &str, name: &str) {
     let root = PathBuf::from(ROOT);
     let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
     let (out, job) = computed(&root.join(sample), &profile);
-    // The computed commands of the streamed cuts, as written (these samples are in mm).
-    let cuts: Vec<Vec<[f64; AXES]>> = out
+    // Each stream's computed command as written (these samples are in mm), in program order:
+    // a cut is the next run of feed rows; a rapid, the next stretch of rows that holds it.
+    let streams: Vec<(bool, Vec<[f64; AXES]>)> = out
         .sections
         .iter()
         .map(|s| s.command())
         .filter(|c| c.len() > 1 && emit::moved_axes(c).contains(&true))
         .zip(&job.streams)
-        .filter(|(_, s)| s.feed)
-        .map(|(c, _)| c.iter().map(|p| p.map(|x| emit::written_mm(x, false, profile.decimals))).collect())
+        .map(|(c, s)| (s.feed, c.iter().map(|p| p.map(|x| emit::written_mm(x, false, profile.decimals))).collect()))
         .collect();
+    assert_eq!(streams.len(), job.streams.len());
+    let written = |p: &[f64; AXES]| -> [String; AXES] { p.map(|x| format!("{:.6}", x + 0.0)) }; // -0 is written 0
+    let holds = |k: usize, cmd: &[[f64; AXES]]| {
+        k + cmd.len() <= rows.len() && cmd.iter().enumerate().all(|(i, p)| rows[k + i].pos == written(p))
+    };
     let runs = feed_runs(&rows);
-    assert_eq!(runs.len(), cuts.len(), "{sample}: one run of feed rows per streamed cut");
-    for (i, (&(start, len), cut)) in runs.iter().zip(&cuts).enumerate() {
-        assert_eq!(len, cut.len(), "{sample}: cut {} plays its {} samples", i + 1, cut.len());
-        for (k, p) in cut.iter().enumerate() {
-            for a in 0..AXES {
-                let written = format!("{:.6}", p[a] + 0.0); // -0 is written 0
-                assert_eq!(
-                    rows[start + k].pos[a],
-                    written,
-                    "{sample}: cut {}, sample {k}, axis {}",
-                    i + 1,
-                    AXIS_NAMES[a]
-                );
-            }
+    let mut cuts = runs.iter();
+    let mut placed: Vec<(usize, &[[f64; AXES]])> = Vec::new();
+    let mut cursor = 0;
+    for (i, (feed, cmd)) in streams.iter().enumerate() {
+        let start = if *feed {
+            let &(start, len) = cuts.next().unwrap_or_else(|| panic!("{sample}: no feed rows for stream {}", i + 1));
+            assert_eq!(len, cmd.len(), "{sample}: stream {} plays its {} samples as feed", i + 1, cmd.len());
+            assert!(start >= cursor);
+            start
+        } else {
+            (cursor..rows.len())
+                .find(|&k| holds(k, cmd))
+                .unwrap_or_else(|| panic!("{sample}: rapid stream {} not in the capture", i + 1))
+        };
+        for (k, p) in cmd.iter().enumerate() {
+            assert_eq!(rows[start + k].pos, written(p), "{sample}: stream {}, sample {k}", i + 1);
+            assert_eq!(rows[start + k].feed, *feed, "{sample}: stream {}, sample {k}: feed", i + 1);
         }
+        cursor = start + cmd.len();
+        placed.push((start, cmd));
     }
+    assert!(cuts.next().is_none(), "{sample}: feed rows outside the streamed cuts");
     // The twin: driven by the capture, and by the capture with each cut replaced by its
     // computed command.
     let period_s = profile.period_s();
@@ -133,8 +144,8 @@ fn check(sample: &str, machine: &str, name: &str) {
         let Some(plant) = &ax.plant else { continue };
         let captured: Vec<f64> = rows.iter().map(|r| r.pos[a].parse().unwrap()).collect();
         let mut exact = captured.clone();
-        for (&(start, _), cut) in runs.iter().zip(&cuts) {
-            for (k, p) in cut.iter().enumerate() {
+        for &(start, cmd) in &placed {
+            for (k, p) in cmd.iter().enumerate() {
                 exact[start + k] = p[a];
             }
         }

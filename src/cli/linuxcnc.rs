@@ -42,10 +42,10 @@ pub fn job(input: &Path, args: &PostArgs, output: &Path) -> CmdResult {
     write_all_atomic(&files)?;
     if !args.quiet {
         eprintln!(
-            "{}: {}; {} streams beside {}",
+            "{}: {}; {} beside {}",
             input.display(),
             out.summary.line(),
-            job.streams.len(),
+            plural(job.streams.len(), "stream"),
             output.display()
         );
     }
@@ -76,4 +76,8 @@ fn set_executable(path: &Path) -> CmdResult {
     use std::os::unix::fs::PermissionsExt as _;
     std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755))
         .map_err(|e| file_error(path, format!("cannot make it executable: {e}")))
+}
+
+fn plural(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }

@@ -142,10 +142,7 @@ fn is_comment(line: &str) -> bool {
 
 /// A section is a cut unless every move of it is a rapid.
 fn is_feed(s: &Section) -> bool {
-    let rapid = |f: &Feed| match f {
-        Feed::Rate { .. } | Feed::InverseTime { .. } => false,
-    };
-    !s.moves.iter().all(|m| rapid(&m.feed))
+    !s.moves.iter().all(|m| m.feed == Feed::Rapid)
 }
 
 fn stream(s: &Section, o: &SectionOutput, profile: &Profile, program: &str, n: usize) -> Stream {
@@ -229,16 +226,28 @@ mod tests {
             assert!(s.text.contains("\n# columns: x y z active feed\n"), "{}", s.text);
             let end = o.command().last().unwrap();
             let end = format!("{} {} {} 1", end[0], end[1], end[2]);
-            assert_eq!(data[s.rows - 2], format!("{end} 1"), "the last sample is the end, a cut");
+            assert_eq!(data[s.rows - 2], format!("{end} {}", s.feed as u8), "the last sample is the end");
             assert_eq!(data[s.rows - 1], format!("{end} 0"), "then the hold");
         }
     }
 
     #[test]
     fn each_dense_section_becomes_its_stream() {
+        // A cut, a dense rapid (its start is known), a cut; a rapid from an unknown Z stays
+        // LinuxCNC's own G0.
+        let src = "G21 G90\nG0 X0 Y0 Z0\n(cut)\nG1 X2 F6000\nG1 Y1\nG0 X5\nG1 Y0.5 F600\nM30\n";
         check(
-            "G21 G90\nG0 X0 Y0\n(cut)\nG1 X2 F6000\nG1 Y1\nG0 Z1\nG1 Z0.5 F600\nM30\n",
-            "G21 G90\nG0 X0 Y0\n(cut)\nG93\nM100 P1 Q{rows}\nG0 X2.0000 Y1.0000\nM101\nG94\nF6000\nG0 Z1\n\
+            src,
+            "G21 G90\nG0 X0 Y0 Z0\n(cut)\nG93\nM100 P1 Q{rows}\nG0 X2.0000 Y1.0000\nM101\nG94\nF6000\n(G0 X5)\n\
+             G93\nM100 P2 Q{rows}\nG0 X5.0000\nM101\nG94\nF6000\nG93\nM100 P3 Q{rows}\nG0 Y0.5000\nM101\nG94\nF600\nM30\n",
+        );
+        let (_, job) = post(src).unwrap();
+        assert_eq!(job.streams.iter().map(|s| s.feed).collect::<Vec<_>>(), [true, false, true]);
+        assert!(job.streams[1].text.contains(": the rapid from line 6,"), "{}", job.streams[1].text);
+        assert!(job.streams[1].text.lines().filter(|l| !l.starts_with('#')).all(|l| l.ends_with(" 1 0")));
+        check(
+            "G21 G90\nG0 X0 Y0\nG1 X2 F6000\nG0 Z1\nG1 Z0.5 F600\nM30\n",
+            "G21 G90\nG0 X0 Y0\nG93\nM100 P1 Q{rows}\nG0 X2.0000\nM101\nG94\nF6000\nG0 Z1\nG4 P0.000\n\
              G93\nM100 P2 Q{rows}\nG0 Z0.5000\nM101\nG94\nF600\nM30\n",
         );
     }
@@ -248,7 +257,7 @@ mod tests {
         // Incremental: from the section's start. Inches: in inches at the profile's decimals.
         check(
             "G21 G90\nG0 X1 Y1\nG91\nG1 X2 F6000\nM30\n",
-            "G21 G90\nG0 X1 Y1\nG91\nG93\nM100 P1 Q{rows}\nG0 X2.0000\nM101\nG94\nF6000\nM30\n",
+            "G21 G90\nG0 X1 Y1\nG4 P0.000\nG91\nG93\nM100 P1 Q{rows}\nG0 X2.0000\nM101\nG94\nF6000\nM30\n",
         );
         check(
             "G20 G90\nG0 X0 Y0\nG1 X0.1 F60\nM30\n",

@@ -11,6 +11,11 @@ out_json, raw, coords, period_ns, csv = sys.argv[1:]
 r = json.load(open(out_json))
 coords = coords.split()
 problems = []
+stopped = r.get("event", {}).get("kind") in ("abort", "estop")
+if r.get("event"):
+    print("play: event " + json.dumps(r["event"]) + "; LinuxCNC said: " + " | ".join(r["errors"]), file=sys.stderr)
+    if stopped:
+        r["errors"], r["done"] = [], True
 if r.get("failure"):
     problems.append(r["failure"])
 if r["errors"]:
@@ -32,8 +37,15 @@ running = [i for i, x in enumerate(rows) if x[-1] == "1"]
 if not running:
     sys.exit("play: the program never ran in the capture")
 period_s = int(period_ns) * 1e-9
+
+
+def mm(text):
+    """A position as halsampler printed it (%f), a value that rounds to zero written 0."""
+    return "0.000000" if text == "-0.000000" else text
+
+
 with open(csv, "w") as f:
     f.write("t,x,y,z,feed\n")
     for k, x in enumerate(rows[running[0] : running[-1] + 1]):
-        pos = {c: x[1 + j] for j, c in enumerate(coords)}
+        pos = {c: mm(x[1 + j]) for j, c in enumerate(coords)}
         f.write("%.6f,%s,%s,%s,%s\n" % (k * period_s, pos.get("x", "0.000000"), pos.get("y", "0.000000"), pos.get("z", "0.000000"), x[-2]))

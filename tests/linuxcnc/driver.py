@@ -87,12 +87,48 @@ halcmd("setp", "sampler.0.enable", "1")
 t0 = time.time()
 c.auto(linuxcnc.AUTO_RUN, 0)
 wait_until(lambda: s.interp_state != linuxcnc.INTERP_IDLE, 10, "the program to start")
+event = cfg.get("event")
+if event:
+    # GR_PLAY_EVENT=abort|estop|pause:SECONDS, counted from the first stream's start.
+    kind, after_s = event.split(":")
+    wait_until(lambda: halcmd("getp", "gr-select.out") == "TRUE", cfg["timeout_s"], "a stream to play")
+    time.sleep(float(after_s))
+    summary["event"] = {"kind": kind, "at_s": time.time() - t0}
+    if kind == "abort":
+        c.abort()
+    elif kind == "estop":
+        c.state(linuxcnc.STATE_ESTOP)
+    elif kind == "pause":
+        c.auto(linuxcnc.AUTO_PAUSE)
+        time.sleep(1.0)
+        summary["event"]["selected_while_paused"] = halcmd("getp", "gr-select.out")
+        c.auto(linuxcnc.AUTO_RESUME)
 wait_until(
     lambda: s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0 and s.exec_state == linuxcnc.EXEC_DONE,
     cfg["timeout_s"],
     "the program to end",
 )
 wall_s = time.time() - t0
+if event and kind in ("abort", "estop"):
+    # After the stop: the M-code hands the drives back; then the machine on again and a small
+    # MDI move show that LinuxCNC's planner drives the joints again.
+    wait_until(lambda: halcmd("getp", "gr-select.in0") == "FALSE", 30, "the stream to be handed back")
+    time.sleep(0.5)
+    summary["event"]["task_state_after"] = s.task_state
+    c.state(linuxcnc.STATE_ESTOP_RESET)
+    c.wait_complete()
+    c.state(linuxcnc.STATE_ON)
+    c.wait_complete()
+    wait_until(lambda: s.task_state == linuxcnc.STATE_ON, 10, "machine on after the stop")
+    c.mode(linuxcnc.MODE_MDI)
+    c.wait_complete()
+    before = list(s.joint_actual_position[: s.joints])
+    c.mdi("G91 G1 X1 F600")
+    c.wait_complete()
+    wait_until(lambda: s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0, 10, "the MDI move")
+    time.sleep(0.2)
+    s.poll()
+    summary["event"]["mdi_moved_mm"] = [b - a for a, b in zip(before, s.joint_actual_position[: s.joints])]
 time.sleep(0.1)
 halcmd("setp", "sampler.0.enable", "0")
 t = time.time()
