@@ -37,6 +37,11 @@ struct Row {
 }
 
 fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
+    play_with(sample, machine, name, None).map(|(rows, _)| rows)
+}
+
+/// `play`, with `GR_PLAY_EVENT` when given: the rows and play's stderr.
+fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Option<(Vec<Row>, String)> {
     if let Some(why) = linuxcnc_missing() {
         assert!(
             std::env::var("CI").as_deref() != Ok("true"),
@@ -50,6 +55,7 @@ fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
         .args([sample, "--machine", machine, "-o"])
         .arg(&csv)
         .env("GCODE_RESHAPE", env!("CARGO_BIN_EXE_gcode-reshape"))
+        .env("GR_PLAY_EVENT", event.unwrap_or(""))
         .current_dir(ROOT)
         .output()
         .expect("tests/linuxcnc/play runs");
@@ -67,7 +73,7 @@ fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
             Row { pos: [f[1].into(), f[2].into(), f[3].into()], feed: f[4] == "1" }
         })
         .collect();
-    Some(rows)
+    Some((rows, String::from_utf8_lossy(&out.stderr).into_owned()))
 }
 
 /// The job as the harness wrote it, computed here again.
@@ -174,4 +180,39 @@ fn corners_on_paper_test1() {
 #[test]
 fn helix_on_paper_test1() {
     check("samples/helix.nc", "machines/paper-test1.toml", "helix");
+}
+
+#[test]
+fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
+    let (sample, machine) = ("samples/butterfly.nc", "machines/paper-test1.toml");
+    let Some((rows, said)) = play_with(sample, machine, "abort", Some("abort:0.5")) else { return };
+    let root = PathBuf::from(ROOT);
+    let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
+    let (out, _) = computed(&root.join(sample), &profile);
+    let cmd: Vec<[String; AXES]> = out.sections[0]
+        .command()
+        .iter()
+        .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, false, profile.decimals) + 0.0)))
+        .collect();
+    let runs = feed_runs(&rows);
+    assert_eq!(runs.len(), 1, "{said}");
+    let (start, len) = runs[0];
+    // Up to the abort the command as computed; from then on the drives hold where they were
+    // (an instantaneous stop) until the MDI move `G91 G1 X1 F600` after machine on takes them
+    // on from there at 10 um per period: no jump back to where motion stood.
+    let moved = (start + 1..start + len).filter(|&k| rows[k].pos != rows[k - 1].pos).max().unwrap();
+    let played = moved - start + 1;
+    assert!(played > 300 && played < cmd.len() - 1000, "stopped after {played} of {} samples", cmd.len());
+    for k in 0..played {
+        assert_eq!(rows[start + k].pos, cmd[k], "sample {k}");
+    }
+    let mm = |r: &Row| r.pos.clone().map(|p| p.parse::<f64>().unwrap());
+    let steps =
+        rows[moved..].windows(2).map(|w| (0..AXES).map(|a| (mm(&w[1])[a] - mm(&w[0])[a]).abs()).fold(0.0, f64::max));
+    let step = steps.fold(0.0, f64::max);
+    assert!(step < 0.0101, "a step of {step} mm after the stop");
+    let (stop, last) = (mm(&rows[moved]), mm(rows.last().unwrap()));
+    assert!((last[0] - stop[0] - 1.0).abs() < 1e-6 && last[1] == stop[1], "{stop:?} -> {last:?}");
+    assert!(said.contains("M100: stopped by signal"), "{said}");
+    assert!(said.contains("\"mdi_moved_mm\": [1.0, 0.0, 0.0]"), "LinuxCNC drives the joints again: {said}");
 }

@@ -63,11 +63,15 @@ def wait_until(pred, timeout_s, what):
     finish(failure=f"timeout ({timeout_s} s) waiting for {what}")
 
 
-c.state(linuxcnc.STATE_ESTOP_RESET)
-c.wait_complete()
-c.state(linuxcnc.STATE_ON)
-c.wait_complete()
-wait_until(lambda: s.task_state == linuxcnc.STATE_ON, 10, "machine on")
+def machine_on(what):
+    c.state(linuxcnc.STATE_ESTOP_RESET)
+    c.wait_complete()
+    c.state(linuxcnc.STATE_ON)
+    c.wait_complete()
+    wait_until(lambda: s.task_state == linuxcnc.STATE_ON, 10, what)
+
+
+machine_on("machine on")
 c.mode(linuxcnc.MODE_MANUAL)
 c.wait_complete()
 c.home(-1)
@@ -115,11 +119,7 @@ if event and kind in ("abort", "estop"):
     wait_until(lambda: halcmd("getp", "gr-select.in0") == "FALSE", 30, "the stream to be handed back")
     time.sleep(0.5)
     summary["event"]["task_state_after"] = s.task_state
-    c.state(linuxcnc.STATE_ESTOP_RESET)
-    c.wait_complete()
-    c.state(linuxcnc.STATE_ON)
-    c.wait_complete()
-    wait_until(lambda: s.task_state == linuxcnc.STATE_ON, 10, "machine on after the stop")
+    machine_on("machine on after the stop")
     c.mode(linuxcnc.MODE_MDI)
     c.wait_complete()
     before = list(s.joint_actual_position[: s.joints])
