@@ -1,10 +1,11 @@
 """Shared by M100 and M101: gcode-reshape's streams on LinuxCNC 2.9 (template:
-machines/linuxcnc/gr_stream.py, copied as it stands into each configuration).
+machines/linuxcnc/gr_stream.py, its FIFO depth filled in).
 
 A stream file (JOB.N.stream beside the program JOB.ngc) holds `#` lines, one naming the
-columns (`# columns: x y z active feed`), then one row per servo period: each joint's
-position in program coordinates (mm), `active` (1: the stream drives the joints) and `feed`
-(1: the row belongs to a feed move of the program).
+columns (`# columns: x y z s active feed`), then one row per servo period: each joint's
+position in program coordinates (mm), the S in force (`=`: the one in force when the stream
+starts), `active` (1: the stream drives the joints) and `feed` (1: the row belongs to a feed
+move of the program).
 """
 import os
 import subprocess
@@ -14,6 +15,8 @@ import time
 import hal
 import linuxcnc
 
+# Rows the streamer's FIFO holds (`loadrt streamer depth=` of the configuration's HAL file).
+STREAM_DEPTH = {{DEPTH}}
 # How far motion may stand from the stream's start or end at a hand-over, mm.
 TOL_MM = 1e-6
 AXIS_LETTERS = "xyzabcuvw"
@@ -65,8 +68,8 @@ def stream_path(program, n):
 
 
 def read_stream(path):
-    """(axis letters, quantum of its digits in mm, rows of floats): refuses a file without
-    its columns line."""
+    """(axis letters, quantum of its digits in mm, rows): each row the axes' floats, the S
+    (None for `=`), active and feed; refuses a file without its columns line."""
     axes, quantum, rows = None, 0.0, []
     with open(path) as f:
         for line in f:
@@ -74,16 +77,16 @@ def read_stream(path):
                 quantum = float(line.split(":", 1)[1])
             elif line.startswith("# columns:"):
                 cols = line.split(":", 1)[1].split()
-                if cols[-2:] != ["active", "feed"]:
+                if cols[-3:] != ["s", "active", "feed"]:
                     raise ValueError(f"{path}: unexpected columns {cols}")
-                axes = cols[:-2]
+                axes = cols[:-3]
             elif line.strip() and not line.startswith("#"):
-                rows.append([float(v) for v in line.split()])
+                rows.append([None if v == "=" else float(v) for v in line.split()])
     if axes is None:
         raise ValueError(f"{path}: no `# columns:` line (not a gcode-reshape stream)")
-    bad = [i for i, r in enumerate(rows) if len(r) != len(axes) + 2]
+    bad = [i for i, r in enumerate(rows) if len(r) != len(axes) + 3 or None in r[: len(axes)]]
     if bad:
-        raise ValueError(f"{path}: row {bad[0] + 1} has not {len(axes) + 2} columns")
+        raise ValueError(f"{path}: row {bad[0] + 1} is not {len(axes)} positions, S, active, feed")
     return axes, quantum, rows
 
 
@@ -120,7 +123,7 @@ def hand_back_at_once(code, msg, joints):
     wait_for(lambda: not get("motion.motion-enabled"), 5)
     setp("streamer.0.enable", 1)
     wait_for(lambda: get("streamer.0.curr-depth") == 0, 60)
-    push(" ".join(["0"] * (joints + 2)) + "\n")
+    push(" ".join(["0"] * (joints + 3)) + "\n")
     wait_for(lambda: not get("gr-select.in0"), 2)
     sets("gr-stream-fault", 0)
     try:

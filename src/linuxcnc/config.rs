@@ -128,9 +128,10 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
             ("NAME", name.clone()),
             ("VERSION", version),
             ("DEPTH", STREAM_DEPTH.to_string()),
-            ("CFG", format!("{}bb", "f".repeat(axes.len()))),
-            ("ACTIVE", axes.len().to_string()),
-            ("FEED", (axes.len() + 1).to_string()),
+            ("CFG", format!("{}fbb", "f".repeat(axes.len()))),
+            ("SPEED", axes.len().to_string()),
+            ("ACTIVE", (axes.len() + 1).to_string()),
+            ("FEED", (axes.len() + 2).to_string()),
             ("MUX2", per_axis(&["drive", "gate", "sim"])),
             ("SUM2", per_axis(&["back", "fb"])),
             ("JOINTS", joint_hal),
@@ -144,7 +145,7 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
         file(format!("{name}.tbl"), "T1 P1 Z0 D0 ;placeholder\n", false),
         file("M100".into(), M100, true),
         file("M101".into(), M101, true),
-        file("gr_stream.py".into(), STREAM_PY, false),
+        file("gr_stream.py".into(), &fill(STREAM_PY, &[("DEPTH", STREAM_DEPTH.to_string())]), false),
     ])
 }
 
@@ -207,12 +208,14 @@ mod tests {
             ],
         );
         let hal = text(&files, "paper-test1.hal");
+        check(text(&files, "gr_stream.py"), &["STREAM_DEPTH = 16384"]);
         check(
             hal,
             &[
-                "loadrt streamer depth=16384 cfg=fffbb",
-                "net gr-stream-active streamer.0.pin.3 => gr-select.in0",
-                "net gr-stream-feed   streamer.0.pin.4 => gr-feed.in1",
+                "loadrt streamer depth=16384 cfg=ffffbb",
+                "net gr-stream-speed  streamer.0.pin.3 => gr-spindle.in1",
+                "net gr-stream-active streamer.0.pin.4 => gr-select.in0",
+                "net gr-stream-feed   streamer.0.pin.5 => gr-feed.in1",
                 "net gr-fb-z       gr-fb-z.out => joint.2.motor-pos-fb",
                 "loadrt sum2 names=gr-back-x,gr-fb-x,gr-back-y,gr-fb-y,gr-back-z,gr-fb-z",
             ],
@@ -235,7 +238,7 @@ mod tests {
         check(
             &files[1].text,
             &[
-                "loadrt streamer depth=16384 cfg=ffbb",
+                "loadrt streamer depth=16384 cfg=fffbb",
                 "net gr-motion-z   joint.1.motor-pos-cmd => gr-drive-z.in0 gr-back-z.in0",
             ],
         );

@@ -7,8 +7,9 @@
 //! (hand the drives back) and `G94`: every other line of the program stays as `post` wrote it,
 //! so whatever the post puts around a section (passthrough, rapids, dwells) is kept. The
 //! section's written digits are the stream's: each row holds the positions the dense block
-//! would command, in mm, then `active` = 1 and `feed`; one last row repeats the end with
-//! feed = 0 (the hold until M101).
+//! would command, in mm, the S in force (an S word along the cut rides on the stream, as on
+//! the dense block at its instant), then `active` = 1 and `feed`; one last row repeats the end
+//! with feed = 0 (the hold until M101).
 
 use crate::diag::Diagnostic;
 use crate::emit::{self, push_fixed, push_shortest};
@@ -96,6 +97,12 @@ pub fn job(
         let n = streams.len() + 1;
         let stream = stream(s, o, profile, program, n);
         out.push_str(&format!("M100 P{n} Q{}\n", stream.rows));
+        // The last S along the cut becomes LinuxCNC's own before the drives are handed back
+        // (the stream holds it meanwhile), so that nothing changes at the hand-over.
+        if let Some(p) = s.inline.iter().rev().find(|p| p.kind == Inline::Spindle) {
+            out.push_str(p.pass.text.trim());
+            out.push('\n');
+        }
         out.push_str(&catch_up(s, o.command(), profile.decimals));
         out.push_str("M101\n");
         streams.push(stream);
@@ -104,16 +111,15 @@ pub fn job(
     Ok(Job { program: out, streams })
 }
 
-/// What the stream route cannot play of a section: S words and outputs along the cut.
+/// What the stream route cannot play of a section: motion-synchronised outputs along the cut.
 fn refusal(s: &Section) -> Option<Diagnostic> {
-    let p = s.inline.iter().find(|p| p.kind == Inline::Spindle || !is_comment(&p.pass.text))?;
+    let p = s.inline.iter().find(|p| p.kind == Inline::Line && !is_comment(&p.pass.text))?;
     let m = &s.moves[p.after_moves.min(s.moves.len() - 1)];
-    let what = if p.kind == Inline::Spindle { "an S word" } else { "a motion-synchronised output" };
     Some(
         Diagnostic::error(
             m.span,
             format!(
-                "`{}` sets {what} along a streamed cut, which a LinuxCNC job does not play yet",
+                "`{}` sets a motion-synchronised output along a streamed cut, which a LinuxCNC job does not play yet",
                 p.pass.text.trim()
             ),
         )
@@ -161,18 +167,28 @@ fn stream(s: &Section, o: &SectionOutput, profile: &Profile, program: &str, n: u
     ));
     text.push_str(&format!("# quantum_mm: {}\n", 1.0 / pow / scale));
     let columns: Vec<&str> = axes.iter().map(|&a| AXIS_KEYS[a]).collect();
-    text.push_str(&format!("# columns: {} active feed\n", columns.join(" ")));
-    let row = |text: &mut String, p: &[f64; AXES], feed: bool| {
+    text.push_str(&format!("# columns: {} s active feed\n", columns.join(" ")));
+    // The S in force at each row: `=` (the one in force when the stream starts, which M100
+    // reads from LinuxCNC), then each S along the cut from its instant on: the row where the
+    // dense block that carries it starts.
+    let done_at = |n: usize| if n == 0 { 0 } else { o.trajectory.move_end_sample.get(n - 1).copied().unwrap_or(0) };
+    let mut spindle = s.inline.iter().filter(|p| p.kind == Inline::Spindle).peekable();
+    let mut speed = "=";
+    let row = |text: &mut String, p: &[f64; AXES], speed: &str, feed: bool| {
         for &a in &axes {
             push_shortest(text, emit::written_mm(p[a], s.output.inch, profile.decimals));
             text.push(' ');
         }
-        text.push_str(if feed { "1 1\n" } else { "1 0\n" });
+        text.push_str(speed);
+        text.push_str(if feed { " 1 1\n" } else { " 1 0\n" });
     };
-    for p in cmd {
-        row(&mut text, p, feed);
+    for (k, p) in cmd.iter().enumerate() {
+        while let Some(w) = spindle.next_if(|w| done_at(w.after_moves) <= k) {
+            speed = w.pass.text.trim().trim_start_matches(['S', 's']);
+        }
+        row(&mut text, p, speed, feed);
     }
-    row(&mut text, cmd.last().expect("a dense section has samples"), false);
+    row(&mut text, cmd.last().expect("a dense section has samples"), speed, false);
     Stream { text, rows, feed }
 }
 
@@ -223,9 +239,9 @@ mod tests {
         for (s, o) in job.streams.iter().zip(&out.sections) {
             let data: Vec<&str> = s.text.lines().filter(|l| !l.starts_with('#')).collect();
             assert_eq!(data.len(), s.rows);
-            assert!(s.text.contains("\n# columns: x y z active feed\n"), "{}", s.text);
+            assert!(s.text.contains("\n# columns: x y z s active feed\n"), "{}", s.text);
             let end = o.command().last().unwrap();
-            let end = format!("{} {} {} 1", end[0], end[1], end[2]);
+            let end = format!("{} {} {} = 1", end[0], end[1], end[2]);
             assert_eq!(data[s.rows - 2], format!("{end} {}", s.feed as u8), "the last sample is the end");
             assert_eq!(data[s.rows - 1], format!("{end} 0"), "then the hold");
         }
@@ -244,7 +260,7 @@ mod tests {
         let (_, job) = post(src).unwrap();
         assert_eq!(job.streams.iter().map(|s| s.feed).collect::<Vec<_>>(), [true, false, true]);
         assert!(job.streams[1].text.contains(": the rapid from line 6,"), "{}", job.streams[1].text);
-        assert!(job.streams[1].text.lines().filter(|l| !l.starts_with('#')).all(|l| l.ends_with(" 1 0")));
+        assert!(job.streams[1].text.lines().filter(|l| !l.starts_with('#')).all(|l| l.ends_with(" = 1 0")));
         check(
             "G21 G90\nG0 X0 Y0\nG1 X2 F6000\nG0 Z1\nG1 Z0.5 F600\nM30\n",
             "G21 G90\nG0 X0 Y0\nG93\nM100 P1 Q{rows}\nG0 X2.0000\nM101\nG94\nF6000\nG0 Z1\nG4 P0.000\n\
@@ -264,7 +280,7 @@ mod tests {
             "G20 G90\nG0 X0 Y0\nG93\nM100 P1 Q{rows}\nG0 X0.1000\nM101\nG94\nF60\nM30\n",
         );
         let (_, job) = post("G20 G90\nG0 X0 Y0\nG1 X0.1 F60\nM30\n").unwrap();
-        assert!(job.streams[0].text.contains("\n2.54 0 0 1 0\n"), "rows in mm");
+        assert!(job.streams[0].text.contains("\n2.54 0 0 = 1 0\n"), "rows in mm");
         assert!(job.streams[0].text.contains("\n# quantum_mm: 0.00254\n"));
     }
 
@@ -285,15 +301,34 @@ mod tests {
     }
 
     #[test]
-    fn refuses_what_a_stream_does_not_carry() {
+    fn an_s_along_the_cut_rides_on_the_stream() {
         let src = "G21 G90\nG0 X0 Y0\nM3 S1000\nG1 X1 F6000\nS2000\nG1 X2\nM30\n";
-        let diags = post(src).unwrap_err();
-        assert_eq!(diags.len(), 1);
-        assert!(diags[0].message.contains("`S2000` sets an S word along a streamed cut"), "{}", diags[0].message);
-        assert_eq!(&src[diags[0].span.start..diags[0].span.end], "G1 X2");
+        let (out, job) = post(src).unwrap();
+        assert!(job.program.contains("\nM100 P1 Q"), "{}", job.program);
+        assert!(job.program.contains("\nS2000\nG0 X2.0000\nM101\n"), "{}", job.program);
+        let rows: Vec<&str> = job.streams[0].text.lines().filter(|l| !l.starts_with('#')).collect();
+        // From the row where the dense block that carries it starts.
+        let dense = crate::pipeline::post::post(
+            src,
+            &machine::load(PROFILE).unwrap(),
+            &PostOptions { no_reshape: true, ..Default::default() },
+            &mut |_, _| {},
+        )
+        .unwrap()
+        .text;
+        let first = dense.lines().filter(|l| l.starts_with("G1 ")).position(|l| l.ends_with(" S2000")).unwrap();
+        assert!(rows[..first].iter().all(|r| r.contains(" = ")), "{:?}", &rows[first - 2..first + 1]);
+        assert!(rows[first..].iter().all(|r| r.contains(" 2000 ")), "{:?}", &rows[first - 2..first + 1]);
+        assert_eq!(rows.len(), out.sections[0].command().len() + 1);
+    }
+
+    #[test]
+    fn refuses_what_a_stream_does_not_carry() {
         let src = "G21 G90\nG0 X0 Y0\nG1 X1 F6000\nM62 P1\nG1 X2\nM30\n";
         let diags = post(src).unwrap_err();
+        assert_eq!(diags.len(), 1);
         assert!(diags[0].message.contains("`M62 P1` sets a motion-synchronised output"), "{}", diags[0].message);
+        assert_eq!(&src[diags[0].span.start..diags[0].span.end], "G1 X2");
     }
 
     #[test]

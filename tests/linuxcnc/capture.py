@@ -1,7 +1,8 @@
 """tests/linuxcnc/play's last step: halsampler's rows to CAPTURE.csv (SPEC.md "LinuxCNC").
 
 usage: capture.py DRIVER.out.json CAPTURE.raw "x y z" PERIOD_NS OUT.csv
-The raw rows are `n`, each joint's drive command, the cut flag, halui's program-is-running;
+The raw rows are `n`, each joint's drive command, the spindle speed, the cut flag, halui's
+program-is-running;
 the CSV holds the rows from the first to the last with the program running, t = k * period.
 """
 import json
