@@ -108,6 +108,23 @@ def wait_for(pred, timeout_s):
     return False
 
 
+def wait_still(joints, timeout_s=5.0):
+    """Until motion's command of every joint has stood for 10 ms: LinuxCNC may start a user
+    M-code a servo period or two before its last move has quite come to rest."""
+    def command():
+        return [get(f"joint.{j}.motor-pos-cmd") for j in range(joints)]
+
+    last, since, t = command(), time.time(), time.time()
+    while time.time() - t < timeout_s:
+        time.sleep(0.002)
+        now = command()
+        if now != last:
+            last, since = now, time.time()
+        elif time.time() - since >= 0.01:
+            return True
+    return False
+
+
 def push(text):
     """Rows into the streamer's FIFO (it plays them from the next servo period)."""
     subprocess.run(["halstreamer", "-c", "0"], input=text, text=True, check=True)
