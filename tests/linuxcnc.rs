@@ -1,0 +1,218 @@
+//! LinuxCNC plays a job sample for sample (SPEC.md "LinuxCNC", issue #13). Where LinuxCNC 2.9
+//! is installed (CI installs it; with `CI=true` its absence fails the test),
+//! `tests/linuxcnc/play` runs shipped samples through the job and configuration that
+//! `gcode-reshape linuxcnc` and `linuxcnc-config` write, and the capture must hold each
+//! computed command sample for sample, to its written digits, flagged `feed` 1 exactly there;
+//! the profile's twin (`servo::run` with its plant) driven by the capture must be within
+//! 0.1 um of the twin driven by the computed command. About real time: a few seconds per
+//! second of motion, so the samples here are the short ones.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use gcode_reshape::emit;
+use gcode_reshape::linuxcnc::{Job, post_job};
+use gcode_reshape::machine::{self, Profile};
+use gcode_reshape::pipeline::post::{PostOptions, PostOutput};
+use gcode_reshape::servo::{self, DEFAULT_SUBSTEPS};
+use gcode_reshape::{AXES, AXIS_NAMES};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// LinuxCNC's tools that the harness needs, or why they are not there.
+fn linuxcnc_missing() -> Option<String> {
+    for tool in ["linuxcnc", "halcmd", "halstreamer", "halsampler"] {
+        let found = Command::new("sh").args(["-c", &format!("command -v {tool}")]).output();
+        if !found.is_ok_and(|o| o.status.success()) {
+            return Some(format!("{tool} is not installed"));
+        }
+    }
+    None
+}
+
+/// One row of a capture, as written.
+struct Row {
+    pos: [String; AXES],
+    feed: bool,
+}
+
+fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
+    play_with(sample, machine, name, None).map(|(rows, _)| rows)
+}
+
+/// `play`, with `GR_PLAY_EVENT` when given: the rows and play's stderr.
+fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Option<(Vec<Row>, String)> {
+    if let Some(why) = linuxcnc_missing() {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "CI=true but LinuxCNC is missing ({why}): .ci/run installs linuxcnc-uspace"
+        );
+        eprintln!("note: LinuxCNC not played ({why}); install linuxcnc-uspace to run this test");
+        return None;
+    }
+    let csv = std::env::temp_dir().join(format!("gr-linuxcnc-{}-{name}.csv", std::process::id()));
+    let out = Command::new(Path::new(ROOT).join("tests/linuxcnc/play"))
+        .args([sample, "--machine", machine, "-o"])
+        .arg(&csv)
+        .env("GCODE_RESHAPE", env!("CARGO_BIN_EXE_gcode-reshape"))
+        .env("GR_PLAY_EVENT", event.unwrap_or(""))
+        .current_dir(ROOT)
+        .output()
+        .expect("tests/linuxcnc/play runs");
+    assert!(out.status.success(), "play {sample} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).expect("the capture is written");
+    let _ = std::fs::remove_file(&csv);
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,x,y,z,feed"));
+    let rows: Vec<Row> = lines
+        .enumerate()
+        .map(|(k, l)| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f.len(), 5, "row {k}: {l}");
+            assert_eq!(f[0], format!("{:.6}", k as f64 * 1e-3), "row {k}: one row per servo period");
+            Row { pos: [f[1].into(), f[2].into(), f[3].into()], feed: f[4] == "1" }
+        })
+        .collect();
+    Some((rows, String::from_utf8_lossy(&out.stderr).into_owned()))
+}
+
+/// The job as the harness wrote it, computed here again.
+fn computed(sample: &Path, profile: &Profile) -> (PostOutput, Job) {
+    let src = std::fs::read_to_string(sample).unwrap();
+    let options = PostOptions {
+        interp: gcode_reshape::interp::Options { dialect: profile.dialect, ..Default::default() },
+        ..Default::default()
+    };
+    post_job(&src, profile, &options, "job.ngc", &mut |_, _| {}).unwrap()
+}
+
+/// The runs of consecutive `feed` rows: (first row, length).
+fn feed_runs(rows: &[Row]) -> Vec<(usize, usize)> {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for (k, r) in rows.iter().enumerate() {
+        match runs.last_mut() {
+            Some((start, len)) if r.feed && *start + *len == k => *len += 1,
+            _ if r.feed => runs.push((k, 1)),
+            _ => {}
+        }
+    }
+    runs
+}
+
+fn check(sample: &str, machine: &str, name: &str) {
+    let Some(rows) = play(sample, machine, name) else { return };
+    let root = PathBuf::from(ROOT);
+    let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
+    let (out, job) = computed(&root.join(sample), &profile);
+    // Each stream's computed command as written (these samples are in mm), in program order:
+    // a cut is the next run of feed rows; a rapid, the next stretch of rows that holds it.
+    let streams: Vec<(bool, Vec<[f64; AXES]>)> = out
+        .sections
+        .iter()
+        .map(|s| s.command())
+        .filter(|c| c.len() > 1 && emit::moved_axes(c).contains(&true))
+        .zip(&job.streams)
+        .map(|(c, s)| (s.feed, c.iter().map(|p| p.map(|x| emit::written_mm(x, false, profile.decimals))).collect()))
+        .collect();
+    assert_eq!(streams.len(), job.streams.len());
+    let written = |p: &[f64; AXES]| -> [String; AXES] { p.map(|x| format!("{:.6}", x + 0.0)) }; // -0 is written 0
+    let holds = |k: usize, cmd: &[[f64; AXES]]| {
+        k + cmd.len() <= rows.len() && cmd.iter().enumerate().all(|(i, p)| rows[k + i].pos == written(p))
+    };
+    let runs = feed_runs(&rows);
+    let mut cuts = runs.iter();
+    let mut placed: Vec<(usize, &[[f64; AXES]])> = Vec::new();
+    let mut cursor = 0;
+    for (i, (feed, cmd)) in streams.iter().enumerate() {
+        let start = if *feed {
+            let &(start, len) = cuts.next().unwrap_or_else(|| panic!("{sample}: no feed rows for stream {}", i + 1));
+            assert_eq!(len, cmd.len(), "{sample}: stream {} plays its {} samples as feed", i + 1, cmd.len());
+            assert!(start >= cursor);
+            start
+        } else {
+            (cursor..rows.len())
+                .find(|&k| holds(k, cmd))
+                .unwrap_or_else(|| panic!("{sample}: rapid stream {} not in the capture", i + 1))
+        };
+        for (k, p) in cmd.iter().enumerate() {
+            assert_eq!(rows[start + k].pos, written(p), "{sample}: stream {}, sample {k}", i + 1);
+            assert_eq!(rows[start + k].feed, *feed, "{sample}: stream {}, sample {k}: feed", i + 1);
+        }
+        cursor = start + cmd.len();
+        placed.push((start, cmd));
+    }
+    assert!(cuts.next().is_none(), "{sample}: feed rows outside the streamed cuts");
+    // The twin: driven by the capture, and by the capture with each cut replaced by its
+    // computed command.
+    let period_s = profile.period_s();
+    for a in 0..AXES {
+        let Some(ax) = &profile.axes[a] else { continue };
+        let Some(plant) = &ax.plant else { continue };
+        let captured: Vec<f64> = rows.iter().map(|r| r.pos[a].parse().unwrap()).collect();
+        let mut exact = captured.clone();
+        for &(start, cmd) in &placed {
+            for (k, p) in cmd.iter().enumerate() {
+                exact[start + k] = p[a];
+            }
+        }
+        let run = |cmd: &[f64]| servo::run(&ax.model, &plant.stribeck, cmd, period_s, DEFAULT_SUBSTEPS).pos;
+        let (by_capture, by_command) = (run(&captured), run(&exact));
+        let worst = by_capture.iter().zip(&by_command).map(|(c, e)| (c - e).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-4, "{sample}: axis {}: the twins differ by {:.3} um", AXIS_NAMES[a], worst * 1e3);
+    }
+}
+
+#[test]
+fn butterfly_on_paper_test1() {
+    check("samples/butterfly.nc", "machines/paper-test1.toml", "butterfly-1");
+}
+
+#[test]
+fn butterfly_on_paper_test2() {
+    check("samples/butterfly.nc", "machines/paper-test2.toml", "butterfly-2");
+}
+
+#[test]
+fn corners_on_paper_test1() {
+    check("samples/corners.nc", "machines/paper-test1.toml", "corners");
+}
+
+#[test]
+fn helix_on_paper_test1() {
+    check("samples/helix.nc", "machines/paper-test1.toml", "helix");
+}
+
+#[test]
+fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
+    let (sample, machine) = ("samples/butterfly.nc", "machines/paper-test1.toml");
+    let Some((rows, said)) = play_with(sample, machine, "abort", Some("abort:0.5")) else { return };
+    let root = PathBuf::from(ROOT);
+    let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
+    let (out, _) = computed(&root.join(sample), &profile);
+    let cmd: Vec<[String; AXES]> = out.sections[0]
+        .command()
+        .iter()
+        .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, false, profile.decimals) + 0.0)))
+        .collect();
+    let runs = feed_runs(&rows);
+    assert_eq!(runs.len(), 1, "{said}");
+    let (start, len) = runs[0];
+    // Up to the abort the command as computed; from then on the drives hold where they were
+    // (an instantaneous stop) until the MDI move `G91 G1 X1 F600` after machine on takes them
+    // on from there at 10 um per period: no jump back to where motion stood.
+    let moved = (start + 1..start + len).filter(|&k| rows[k].pos != rows[k - 1].pos).max().unwrap();
+    let played = moved - start + 1;
+    assert!(played > 300 && played < cmd.len() - 1000, "stopped after {played} of {} samples", cmd.len());
+    for k in 0..played {
+        assert_eq!(rows[start + k].pos, cmd[k], "sample {k}");
+    }
+    let mm = |r: &Row| r.pos.clone().map(|p| p.parse::<f64>().unwrap());
+    let steps =
+        rows[moved..].windows(2).map(|w| (0..AXES).map(|a| (mm(&w[1])[a] - mm(&w[0])[a]).abs()).fold(0.0, f64::max));
+    let step = steps.fold(0.0, f64::max);
+    assert!(step < 0.0101, "a step of {step} mm after the stop");
+    let (stop, last) = (mm(&rows[moved]), mm(rows.last().unwrap()));
+    assert!((last[0] - stop[0] - 1.0).abs() < 1e-6 && last[1] == stop[1], "{stop:?} -> {last:?}");
+    assert!(said.contains("M100: stopped by signal"), "{said}");
+    assert!(said.contains("\"mdi_moved_mm\": [1.0, 0.0, 0.0]"), "LinuxCNC drives the joints again: {said}");
+}
