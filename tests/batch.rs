@@ -22,7 +22,7 @@ fn write(path: &Path, text: &str) {
 
 const GOOD_A: &str = "G21 G90 G17\nG0 X0 Y0\n(square)\nG1 X10 F3000\nY10\nX0\nY0\nM30\n";
 const GOOD_B: &str = "G21 G90\nG0 X5 Y5\nG2 X15 Y5 I5 J0 F1200\nM5\nG1 X5 Y15 F600\nM30\n";
-const BROKEN: &str = "G21 G90\nG0 X0 Y0\nG1 X10 Y#1 F600\nM30\n";
+const BROKEN: &str = "G21 G90\nG0 X0 Y0\nG1 X10 Y[1/0] F600\nM30\n";
 
 #[test]
 fn good_and_broken_jobs() {

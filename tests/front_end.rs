@@ -20,6 +20,14 @@ fn run(src: &str) -> (Toolpath, Vec<Diagnostic>) {
     front_end(src, &Options::default())
 }
 
+/// [`run`] of the program at `path`, its subroutine files read beside it.
+fn run_at(src: &str, path: &Path) -> (Toolpath, Vec<Diagnostic>) {
+    let dir = path.parent().expect("a folder").to_path_buf();
+    gcode_reshape::interp::front_end(src, &Options::default(), &|name| {
+        std::fs::read_to_string(dir.join(format!("{name}.ngc"))).ok()
+    })
+}
+
 fn first_error(src: &str, diags: &[Diagnostic]) -> Option<(usize, usize, String)> {
     let idx = LineIndex::new(src);
     diags
@@ -169,20 +177,20 @@ fn first_feature(src: &str) -> Option<(usize, usize)> {
 /// Programs without unsupported features that are wrong in themselves (LinuxCNC rejects them
 /// too): path, line, and a part of our message.
 const KNOWN_FAULTS: &[(&str, usize, &str)] = &[
-    ("cncjs/examples/gcode/Circle_Diamond_Square_Calibration.gcode", 624, "Radius to end of arc differs"),
-    ("cncjs/examples/gcode/full-circle-without-xyz.gcode", 11, "R, I, J and K words all missing"),
     ("fanuc-haas-style/lduran2/SQUARE.nc", 9, "is the letter O"),
     ("fanuc-haas-style/lduran2/steps.nc", 9, "is the letter O"),
+    ("gcode-rs/tests/data/program_1.gcode", 9, "zero feed rate"),
+    ("gcode-rs/tests/data/_ffcp_end.gcode", 7, "unknown G code G162"),
+    ("fanuc-haas-style/norn93/3_heatsink_peck_pockets.gcode", 12, "nested comment"),
+    ("cncjs/examples/gcode/Circle_Diamond_Square_Calibration.gcode", 624, "Radius to end of arc differs"),
+    ("cncjs/examples/gcode/full-circle-without-xyz.gcode", 11, "R, I, J and K words all missing"),
     ("freecad/test_linuxcnc_00.ngc", 17, "zero feed rate"),
     ("gcode-rs/tests/data/_cncwebsim_fresa.gcode", 10, "zero feed rate"),
     ("gcode-rs/tests/data/_fresa.gcode", 10, "zero feed rate"),
-    ("gcode-rs/tests/data/program_1.gcode", 9, "zero feed rate"),
     ("gcode-rs/tests/data/reprap_25000_cnc.gcode", 6, "zero feed rate"),
     ("gcode-rs/tests/data/reprap_cnc.gcode", 6, "zero feed rate"),
-    ("gcode-rs/tests/data/_ffcp_end.gcode", 7, "unknown G code G162"),
     ("gcode-rs/tests/data/_gcodeLexer_samples.ngc", 8, "comment not closed"),
     ("gcode-rs/tests/data/_samples.ngc", 8, "comment not closed"),
-    ("fanuc-haas-style/norn93/3_heatsink_peck_pockets.gcode", 12, "nested comment"),
     ("klipper/test/klippy/sdcard_loop/big.gcode", 2, "L word with no G code"),
     ("pygcode/linuxcnc-ok/Colt.tap", 20, "Radius to end of arc differs"),
     ("pygcode/unsupported-original/Circular_Pocket.tap", 4, "unknown G code G40.1"),
@@ -191,16 +199,72 @@ const KNOWN_FAULTS: &[(&str, usize, &str)] = &[
     ("pygcode/unsupported-original/Mach4_write.tap", 1, "unknown G code G50"),
 ];
 
+/// Programs in the RS274/NGC language that the front end refuses: path, line, and a part of
+/// our message (a feature it does not support, or a fault of the program).
+const LANGUAGE_REFUSED: &[(&str, usize, &str)] = &[
+    ("fanuc-haas-style/lduran2/SQUARE.nc", 9, "is the letter O"),
+    ("fanuc-haas-style/lduran2/steps.nc", 9, "is the letter O"),
+    ("fanuc-haas-style/stcline/MAZE_TEMPLATE-G91.nc", 2, "O-word without a label (found '[')"),
+    ("gcode-rs/tests/data/_gcodeLexer_samples.ngc", 8, "comment not closed: '(' without ')' on this l"),
+    ("gcode-rs/tests/data/_samples.ngc", 8, "comment not closed: '(' without ')' on this l"),
+    ("linuxcnc/nc_files/cone.ngc", 17, "rotary axis word C-180 in a feed move: rotary"),
+    ("linuxcnc/nc_files/daisy.ngc", 63, "rotary axis word A0 in a feed move: rotary ax"),
+    ("linuxcnc/nc_files/g76.ngc", 25, "G41: cutter radius compensation not supported"),
+    ("linuxcnc/nc_files/lathe_g70_71_demo.ngc", 28, "G71.1: lathe cycles not supported"),
+    ("linuxcnc/nc_files/mmount.ngc", 42, "G41: cutter radius compensation not supported"),
+    ("linuxcnc/nc_files/nestedcall.ngc", 11, "unknown O-word keyword 'callsub'"),
+    ("linuxcnc/nc_files/plasmac/imperial_squares.ngc", 13, "named parameter #<_hal[plasmac.cut-feed-rate]"),
+    ("linuxcnc/nc_files/plasmac/metric_circles.ngc", 13, "named parameter #<_hal[plasmac.cut-feed-rate]"),
+    ("linuxcnc/nc_files/plasmac/metric_wrench.ngc", 9, "named parameter #<_hal[plasmac.cut-feed-rate]"),
+    ("linuxcnc/nc_files/polar.ngc", 9, "G81: canned cycles not supported"),
+    ("linuxcnc/nc_files/spiral.ngc", 9, "unexpected character '@'"),
+    ("linuxcnc/nc_files/threading.ngc", 36, "G33: spindle-synchronized motion (threading) "),
+    ("linuxcnc/nc_files/useful-subroutines.ngc", 24, "G41: cutter radius compensation not supported"),
+    ("linuxcnc/nc_files/x-trim.ngc", 8, "o<touchoff> call: no subroutine o<touchoff> i"),
+    ("linuxcnc/tests/interp/cam-nisley/cam.ngc", 74, "G42: cutter radius compensation not supported"),
+    ("linuxcnc/tests/interp/crazy-paths/test.ngc", 5, "G41.1: cutter radius compensation not support"),
+    ("linuxcnc/tests/interp/inside-corners/test.ngc", 13, "G41.1: cutter radius compensation not support"),
+    ("linuxcnc/tests/interp/inverse-time-with-comp/inverse.ngc", 4, "G42.1: cutter radius compensation not support"),
+    ("linuxcnc/tests/interp/m98m99/05-M98-loops/test.ngc", 8, "subprogram calls (M98) are not supported"),
+    (
+        "linuxcnc/tests/interp/m98m99/06-error-mixed-sub-styles/O...-called-with-O..._call.ngc",
+        4,
+        "o1 call: no subroutine o1 is defined",
+    ),
+    (
+        "linuxcnc/tests/interp/m98m99/06-error-mixed-sub-styles/O...-ended-with-O..._endsub.ngc",
+        8,
+        "endsub o1 without its sub",
+    ),
+    (
+        "linuxcnc/tests/interp/m98m99/06-error-mixed-sub-styles/O...-sub-called-with-M98.ngc",
+        4,
+        "subprogram calls (M98) are not supported",
+    ),
+    (
+        "linuxcnc/tests/interp/m98m99/06-error-mixed-sub-styles/O...-sub-ended-with-M99.ngc",
+        6,
+        "subroutine o1 is never closed",
+    ),
+    ("linuxcnc/tests/interp/m98m99/09-disable-fanuc-subs/test-rs274ngc.ngc", 6, "G81: canned cycles not supported"),
+    (
+        "linuxcnc/tests/interp/m98m99/11-main-program-oword/test-illegal-sub-after-percent.ngc",
+        7,
+        "o2 call: no subroutine o2 is defined",
+    ),
+];
+
 #[test]
 fn corpus_programs() {
     let Some(root) = corpus() else { return };
     let mut all = Vec::new();
     files(&root, &mut all);
     let (mut accepted, mut rejected, mut failures) = (0, 0, Vec::new());
+    let (mut language, mut seen_refused) = (0, Vec::new());
     for p in &all {
         let Ok(bytes) = std::fs::read(p) else { continue };
         let src = String::from_utf8_lossy(&bytes).into_owned();
-        let (_, diags) = run(&src);
+        let (_, diags) = run_at(&src, p);
         assert_spans_inside(&src, &diags);
         // LinuxCNC's bad programs have their own test below.
         if !is_program(p) || p.to_string_lossy().contains("tests/interp/bad") {
@@ -212,6 +276,20 @@ fn corpus_programs() {
             rejected += 1
         } else {
             accepted += 1
+        }
+        if gcode_reshape::syntax::ngc::uses_language(&src) {
+            // A program in the language: accepted, or refused where the table says.
+            language += 1;
+            seen_refused.push(name.clone());
+            let ok = match (LANGUAGE_REFUSED.iter().find(|k| k.0 == name), &ours) {
+                (Some(&(_, line, text)), Some((l, _, m))) => *l == line && m.contains(text),
+                (None, None) => true,
+                _ => false,
+            };
+            if !ok {
+                failures.push(format!("{name}: in the language, ours {ours:?}"));
+            }
+            continue;
         }
         let known = KNOWN_FAULTS.iter().find(|k| k.0 == name);
         let ok = match (known, first_feature(&src), &ours) {
@@ -225,7 +303,9 @@ fn corpus_programs() {
             failures.push(format!("{name}: feature {:?}, ours {ours:?}", first_feature(&src)));
         }
     }
-    assert!(accepted > 40 && rejected > 40, "accepted {accepted}, rejected {rejected}");
+    assert!(accepted > 90 && rejected > 40, "accepted {accepted}, rejected {rejected}");
+    let unseen: Vec<_> = LANGUAGE_REFUSED.iter().filter(|k| !seen_refused.contains(&k.0.to_string())).collect();
+    assert!(language > 60 && unseen.is_empty(), "{language} in the language; not in it: {unseen:?}");
     assert!(failures.is_empty(), "{} programs:\n{}", failures.len(), failures.join("\n"));
 }
 
@@ -320,16 +400,16 @@ const BAD: &[(&str, usize, &str)] = &[
     ("a-in-canned-cycle2.ngc", 2, "canned cycles"),
     ("ccomp-arcexit.ngc", 7, "cutter radius compensation"),
     ("ccomp-gouging.ngc", 8, "cutter radius compensation"),
-    ("exists-1.ngc", 2, "function EXISTS"),
-    ("exists-2.ngc", 2, "function EXISTS"),
-    ("exists-3.ngc", 3, "parameters"),
-    ("exists-4.ngc", 2, "function EXISTS"),
-    ("exists-5.ngc", 2, "function EXISTS"),
-    ("exists-6.ngc", 2, "function EXISTS"),
-    ("exists-7.ngc", 2, "function EXISTS"),
+    ("exists-1.ngc", 2, "expected '#' in EXISTS[...]"),
+    ("exists-2.ngc", 2, "expected ']' closing EXISTS[...]"),
+    ("exists-3.ngc", 3, "parameter number #99999 is out of range"),
+    ("exists-4.ngc", 2, "a number or <name> must follow '#'"),
+    ("exists-5.ngc", 2, "named parameter not terminated"),
+    ("exists-6.ngc", 2, "expected a value"),
+    ("exists-7.ngc", 2, "expected ']' closing EXISTS[...]"),
     ("g64-m19-r-ambiguous.ngc", 2, "R word is ambiguous on a line with both G64 and M19"),
     ("g64-r-on-g61.ngc", 2, "R word with no G code that uses it"),
-    ("nested.ngc", 6, "O-words"),
+    ("nested.ngc", 6, "subroutine o2 defined inside subroutine o1"),
     ("no-feed-rate.ngc", 2, "Cannot do G1 with zero feed rate"),
     ("no-ijr.ngc", 2, "R, I, J and K words all missing for arc"),
     ("probe-no-axes.ngc", 2, "probing"),
@@ -436,6 +516,42 @@ fn our_canon(t: &Toolpath) -> Vec<Canon> {
     out
 }
 
+/// LinuxCNC's cases that the front end accepts but does not yet interpret as LinuxCNC does.
+const NOT_COMPARED: &[(&str, &str)] = &[
+    ("g10/g10-with-g92/", "work offsets (G10 L2, G92, G55-G59.3) are not tracked: positions are program coordinates"),
+    ("unit-conversion/", "rotary positions (#5423-#5425) and the offset parameters G10 L2 and G92 set are not tracked"),
+];
+
+/// The MESSAGE calls of a canon log, in order.
+fn their_messages(text: &str) -> Vec<String> {
+    text.lines().filter_map(|l| Some(l[l.find("MESSAGE(\"")? + 9..l.rfind("\")")?].to_string())).collect()
+}
+
+/// Our messages: the text after `(MSG,` and `(DEBUG,` in the passthrough and inline comments.
+fn our_messages(t: &Toolpath) -> Vec<String> {
+    let mut texts = Vec::new();
+    for item in &t.items {
+        match item {
+            Item::Pass(p) => texts.push(p.text.clone()),
+            Item::Section(s) => texts.extend(s.inline.iter().map(|i| i.pass.text.clone())),
+        }
+    }
+    let mut out = Vec::new();
+    for text in texts {
+        let mut rest = text.as_str();
+        while let Some(k) = rest.find('(') {
+            let Some(e) = rest[k..].find(')') else { break };
+            let body = rest[k + 1..k + e].trim_start();
+            let lower = body.to_ascii_lowercase();
+            if lower.starts_with("msg,") || lower.starts_with("debug,") {
+                out.push(body[body.find(',').expect("comma") + 1..].to_string());
+            }
+            rest = &rest[k + e + 1..];
+        }
+    }
+    out
+}
+
 #[test]
 fn linuxcnc_expected_motion() {
     let Some(root) = corpus() else { return };
@@ -458,14 +574,18 @@ fn linuxcnc_expected_motion() {
     }
     let mut compared = Vec::new();
     for (ngc, expected) in &cases {
-        let raw = std::fs::read_to_string(ngc).expect("read ngc");
-        // The good-arc cases only need their bracket expressions evaluated.
-        let src = if ngc.to_string_lossy().contains("/good/") { substitute(&raw) } else { raw };
-        let (t, diags) = run(&src);
+        if let Some((_, why)) = NOT_COMPARED.iter().find(|n| ngc.to_string_lossy().contains(n.0)) {
+            println!("note: {} not compared: {why}", ngc.display());
+            continue;
+        }
+        let src = std::fs::read_to_string(ngc).expect("read ngc");
+        let (t, diags) = run_at(&src, ngc);
         if has_errors(&diags) {
             continue;
         }
-        let theirs = parse_canon(&std::fs::read_to_string(expected).expect("read expected"));
+        let expected = std::fs::read_to_string(expected).expect("read expected");
+        assert_eq!(our_messages(&t), their_messages(&expected), "{}: messages", ngc.display());
+        let theirs = parse_canon(&expected);
         let ours = our_canon(&t);
         assert_eq!(ours.len(), theirs.len(), "{}: {ours:?} vs {theirs:?}", ngc.display());
         for (a, b) in ours.iter().zip(&theirs) {
@@ -481,8 +601,9 @@ fn linuxcnc_expected_motion() {
         }
         compared.push(ngc.display().to_string());
     }
-    // The six good-arc cases plus the ones without motion (g6164, fractional line numbers).
-    assert!(compared.len() >= 8, "compared only {compared:?}");
+    // The six good-arc cases, the ones without motion (g6164, fractional line numbers) and
+    // the language's: exists, flowsnake (recursive subroutines), return-value, g53.
+    assert!(compared.len() >= 12, "compared only {compared:?}");
 }
 
 #[test]
@@ -552,7 +673,9 @@ fn corpus_texts() -> Vec<String> {
 }
 
 fn check_any(src: &str) {
-    let (t, diags) = run(src);
+    // A mutated loop bound may make a program loop long: a lower bound keeps each case short.
+    let options = Options { max_iterations: Some(20_000), ..Options::default() };
+    let (t, diags) = gcode_reshape::interp::front_end(src, &options, &|_| None);
     assert_spans_inside(src, &diags);
     for item in &t.items {
         if let Item::Section(s) = item {

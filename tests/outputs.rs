@@ -82,3 +82,29 @@ fn the_dialect_decides_the_start_up_motion_mode() {
     assert_eq!(check(&["--machine", grbl.to_str().unwrap(), "--dialect", "linuxcnc"]), Some(1));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `o<name> call` reads name.ngc beside the program, in `check` and `post` alike; without the
+/// file the call is a located error.
+#[test]
+fn subroutine_files_beside_the_program() {
+    let dir = std::env::temp_dir().join(format!("gcode-reshape-subs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let program = dir.join("part.ngc");
+    std::fs::write(&program, "G21 G90\nG0 X0 Y0 Z0\no<edge> call [10]\no<edge> call [20]\nM30\n").unwrap();
+    std::fs::write(dir.join("edge.ngc"), "o<edge> sub\nG1 X#1 F600\no<edge> endsub\n").unwrap();
+    let machine = format!("{ROOT}/machines/paper-test1.toml");
+    let check = Command::new(BIN).arg("check").arg(&program).output().unwrap();
+    assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stderr));
+    let post = Command::new(BIN)
+        .args(["post", program.to_str().unwrap(), "--machine", &machine, "--no-reshape", "-q"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&post.stdout);
+    assert!(post.status.success(), "{}", String::from_utf8_lossy(&post.stderr));
+    assert!(text.lines().any(|l| l.starts_with("G1 X20.0000")), "{text}");
+    std::fs::remove_file(dir.join("edge.ngc")).unwrap();
+    let check = Command::new(BIN).arg("check").arg(&program).output().unwrap();
+    let err = String::from_utf8_lossy(&check.stderr);
+    assert!(!check.status.success() && err.contains("part.ngc:3:1: error: o<edge> call: no subroutine"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

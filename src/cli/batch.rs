@@ -112,6 +112,8 @@ fn run_job(
             bar.set_position((1000.0 * done / total) as u64);
         }
     };
+    let subs = gcode_reshape::interp::lang::SubFiles::gather(&src, &super::sub_files(&input));
+    let options = &PostOptions { subs, ..options.clone() };
     // The figures of the summary are built section by section as the job streams.
     match post_with(&src, profile, options, Keep::Report, &mut progress) {
         Ok(out) => {

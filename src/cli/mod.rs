@@ -95,6 +95,18 @@ pub fn read_text(path: &Path) -> Result<String, Failed> {
 }
 
 /// Reads and validates a machine profile; prints its diagnostics on failure.
+/// The subroutine files of the program at `program`: `o<name> call` reads `name.ngc` from the
+/// program's folder.
+pub fn sub_files(program: &Path) -> impl Fn(&str) -> Option<String> + use<> {
+    let dir = program.parent().map(Path::to_path_buf).unwrap_or_default();
+    move |name: &str| {
+        if name.contains(['/', '\\']) || name.starts_with('.') {
+            return None;
+        }
+        std::fs::read_to_string(dir.join(format!("{name}.ngc"))).ok()
+    }
+}
+
 pub fn load_profile(path: &Path) -> Result<(String, Profile), Failed> {
     let src = read_text(path)?;
     match machine::load(&src) {
@@ -192,7 +204,12 @@ pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
             MethodArg::Paper => Method::Paper,
         },
         friction_none: shape.friction == Some(FrictionArg::None),
-        interp: gcode_reshape::interp::Options { block_delete: shape.block_delete, dialect: profile.dialect },
+        interp: gcode_reshape::interp::Options {
+            block_delete: shape.block_delete,
+            dialect: profile.dialect,
+            max_iterations: profile.max_iterations,
+        },
+        subs: Default::default(),
     }
 }
 

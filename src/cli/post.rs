@@ -2,11 +2,12 @@
 
 use std::path::Path;
 
+use gcode_reshape::interp::lang::SubFiles;
 use gcode_reshape::pipeline::post::{Keep, PostOutput, post_with};
 use gcode_reshape::report;
 
 use super::{
-    CmdResult, Failed, MotionProgress, file_error, load_profile, post_options, print_diags, read_text,
+    CmdResult, Failed, MotionProgress, file_error, load_profile, post_options, print_diags, read_text, sub_files,
     write_all_atomic, write_output,
 };
 use crate::PostArgs;
@@ -22,7 +23,8 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
             _ => return Err(file_error(r, "the report must be a .json or .svg file")),
         },
     };
-    let options = post_options(args, &profile);
+    let mut options = post_options(args, &profile);
+    options.subs = SubFiles::gather(&src, &sub_files(input));
     let mut bar = MotionProgress::new("post").hidden(args.quiet);
     // Each section is dropped once written; the report's figures are gathered as the job goes.
     let keep = if report_kind.is_some() { Keep::Report } else { Keep::Nothing };

@@ -3,6 +3,7 @@
 //! source text, in order. All coordinates are absolute program coordinates in mm.
 
 mod arc;
+pub mod lang;
 mod motion;
 mod nurbs;
 mod place;
@@ -22,6 +23,9 @@ pub struct Options {
     pub block_delete: bool,
     /// Whose start-up modal state the program assumes.
     pub dialect: Dialect,
+    /// The bound on loop iterations and calls in all (profile key `max_iterations`);
+    /// `None`: `lang::DEFAULT_MAX_ITERATIONS`.
+    pub max_iterations: Option<u64>,
 }
 
 /// The controller a program is written for (profile key `dialect`, `--dialect`): today its
@@ -133,6 +137,24 @@ pub struct OutputMode {
 /// Interprets a parsed program. Never panics; errors are reported with the block's span.
 pub fn interpret(program: &Program, src: &str, options: &Options) -> (Toolpath, Vec<Diagnostic>) {
     state::Interp::new(src, options).run(program)
+}
+
+/// Parses and interprets a whole text: a program in the RS274/NGC language (parameters,
+/// expressions, O-words: `syntax::ngc::uses_language`) is run by `lang`, loading the
+/// subroutine files `o<name> call` names through `subs`; any other streams through
+/// `syntax::parse_each` and [`Interpreter`]. The diagnostics of both stages come out together,
+/// in source order.
+pub fn front_end(src: &str, options: &Options, subs: lang::Resolver) -> (Toolpath, Vec<Diagnostic>) {
+    if crate::syntax::ngc::uses_language(src) {
+        return lang::run(src, options, subs);
+    }
+    // Each block is interpreted as the parser hands it over: the program is never held whole.
+    let mut interpreter = Interpreter::new(src, options);
+    let (_, tail, mut diags) = crate::syntax::parse_each(src, &mut |b| interpreter.block(b));
+    let (toolpath, more) = interpreter.finish(tail);
+    diags.extend(more);
+    diags.sort_by_key(|d| d.span.start);
+    (toolpath, diags)
 }
 
 /// [`interpret`] block by block, as the parser hands them over (see `syntax::parse_each`):

@@ -37,12 +37,11 @@ impl Interp<'_> {
             return Ok(());
         }
         if let Some(r) = w.rotary() {
+            let mut word = String::from(r.letter as char);
+            crate::emit::push_shortest(&mut word, r.value);
             return Err(Diagnostic::error(
                 r.span,
-                format!(
-                    "rotary axis word {} in a feed move: rotary axes are not supported yet",
-                    self.text(r.span).trim()
-                ),
+                format!("rotary axis word {word} in a feed move: rotary axes are not supported yet"),
             )
             .with_hint("rotary words pass through only in G0 and other blocks that do not cut"));
         }

@@ -166,7 +166,7 @@ impl Interp<'_> {
         let spans: Vec<Span> = b.words.iter().map(|w| w.span).collect();
         let rest = remainder(text, b.span.start, &spans);
         if !rest.trim().is_empty() {
-            self.non_stop(b, rest, &spans);
+            self.non_stop(b, text, rest, &spans);
         }
     }
 

@@ -19,7 +19,7 @@ impl Interp<'_> {
                 self.stop_pass(b.line, &rest);
             } else {
                 let spans = e.motion_spans.sorted();
-                self.non_stop(b, rest, spans);
+                self.non_stop(b, text, rest, spans);
             }
             return;
         }
@@ -30,7 +30,7 @@ impl Interp<'_> {
             } else {
                 // A zero-length move passes its words (SPEC.md: dropped where they have no
                 // effect) and, where a section goes on after it, nothing of its motion.
-                self.non_stop(b, text.to_string(), spans);
+                self.non_stop(b, text, text.to_string(), spans);
             }
             return;
         };
@@ -92,10 +92,10 @@ impl Interp<'_> {
     /// (without the `cut` words its motion consumed, where a NURBS took them). Inside a section
     /// it waits for the next move, which takes what may stand inside; at the section's end it
     /// passes through as it stands.
-    pub(super) fn non_stop(&mut self, b: &Block, verbatim: String, cut: &[Span]) {
+    pub(super) fn non_stop(&mut self, b: &Block, text: &str, verbatim: String, cut: &[Span]) {
         let pass = Pass { text: verbatim, line: b.line };
         if self.section.is_some() {
-            let inside = Inside::of(b, self.text(b.span), cut);
+            let inside = Inside::of(b, text, cut);
             self.pending.push(Pending { pass, inside });
         } else {
             self.items.push(Item::Pass(pass));

@@ -121,6 +121,20 @@ impl<'a> Interp<'a> {
         Some(if self.inverse_time || self.feed_scale == self.scale() { f } else { f * self.feed_scale / self.scale() })
     }
 
+    pub(super) fn block_delete(&self) -> bool {
+        self.options.block_delete
+    }
+
+    /// The coordinate system in force as G code times 10 (540 for G54).
+    pub(super) fn coord_system(&self) -> u32 {
+        self.modal[GGroup::CoordSystem as usize].unwrap_or(G54)
+    }
+
+    /// The motion mode as G code times 10; `None` after G80 and at the start.
+    pub(super) fn motion_mode(&self) -> Option<u32> {
+        self.motion
+    }
+
     pub(super) fn scale(&self) -> f64 {
         if self.inch { 25.4 } else { 1.0 }
     }
@@ -134,7 +148,13 @@ impl<'a> Interp<'a> {
     }
 
     pub fn block(&mut self, b: &Block) {
-        let text = self.text(b.span);
+        self.block_text(b, self.text(b.span));
+    }
+
+    /// [`Interp::block`] of a block whose text is `text` rather than the source's (a line
+    /// of the language, its values evaluated: `b`'s word spans index `text` from
+    /// `b.span.start`).
+    pub fn block_text(&mut self, b: &Block, text: &str) {
         if b.percent || (b.deleted && self.options.block_delete) {
             self.stop_pass(b.line, text);
             return;
@@ -144,7 +164,7 @@ impl<'a> Interp<'a> {
             return;
         }
         if b.words.is_empty() {
-            self.non_stop(b, text.to_string(), &[]);
+            self.non_stop(b, text, text.to_string(), &[]);
             return;
         }
         if b.words.iter().all(|w| w.letter == b'O') {

@@ -35,6 +35,9 @@ pub struct Profile {
     pub job: JobBounds,
     /// The controller the programs are written for (key `dialect`, default `"linuxcnc"`).
     pub dialect: Dialect,
+    /// The bound on a program's loop iterations and calls in all (key `max_iterations`,
+    /// default `interp::lang::DEFAULT_MAX_ITERATIONS`).
+    pub max_iterations: Option<u64>,
 }
 
 /// The bounds on one job's size: beyond them a job is refused before it is planned, so that
@@ -118,6 +121,8 @@ struct RawProfile {
     #[serde(default)]
     dialect: Option<Spanned<String>>,
     #[serde(default)]
+    max_iterations: Option<Spanned<f64>>,
+    #[serde(default)]
     job_motion_max_s: Option<Spanned<f64>>,
     #[serde(default)]
     job_samples_max: Option<Spanned<f64>>,
@@ -187,6 +192,7 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
             Dialect::default()
         }),
     };
+    let max_iterations = raw.max_iterations.as_ref().map(|v| c.positive("max_iterations", v).min(1e15) as u64);
     let defaults = JobBounds::default();
     let job = JobBounds {
         motion_max_s: raw
@@ -267,5 +273,6 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         axes,
         job,
         dialect,
+        max_iterations,
     })
 }

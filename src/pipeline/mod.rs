@@ -9,18 +9,12 @@ pub mod train;
 
 use crate::diag::Diagnostic;
 use crate::interp::{self, Toolpath};
-use crate::syntax;
 
-/// Parse and interpret: the front end shared by every command. The diagnostics of both
-/// stages together, in source order (a stable sort: on one line, the parser's first).
+/// Parse and interpret: the front end shared by every command (`interp::front_end`, with no
+/// subroutine files). The diagnostics of both stages together, in source order (a stable
+/// sort: on one line, the parser's first).
 pub fn front_end(src: &str, options: &interp::Options) -> (Toolpath, Vec<Diagnostic>) {
-    // Each block is interpreted as the parser hands it over: the program is never held whole.
-    let mut interpreter = interp::Interpreter::new(src, options);
-    let (_, tail, mut diags) = syntax::parse_each(src, &mut |b| interpreter.block(b));
-    let (toolpath, more) = interpreter.finish(tail);
-    diags.extend(more);
-    diags.sort_by_key(|d| d.span.start);
-    (toolpath, diags)
+    interp::front_end(src, options, &|_| None)
 }
 
 /// Progress of a long job: `done` out of `total` seconds of motion.

@@ -16,7 +16,7 @@ use crate::servo::{Friction, NoFriction};
 use crate::{AXES, AXIS_NAMES};
 
 use super::bounds::{JobSize, section_min_s};
-use super::{Progress, front_end};
+use super::Progress;
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PostOptions {
@@ -26,6 +26,8 @@ pub struct PostOptions {
     /// `--friction none`: reshape for inertia and damping alone.
     pub friction_none: bool,
     pub interp: crate::interp::Options,
+    /// The subroutine files `o<name> call` may load (`interp::lang::SubFiles`).
+    pub subs: crate::interp::lang::SubFiles,
 }
 
 /// What [`post_with`] keeps of each section once it is written.
@@ -187,7 +189,7 @@ pub fn post_with(
     keep: Keep,
     progress: Progress,
 ) -> Result<PostOutput, Vec<Diagnostic>> {
-    let (toolpath, mut diags) = front_end(src, &options.interp);
+    let (toolpath, mut diags) = crate::interp::front_end(src, &options.interp, &|n| options.subs.get(n));
     if has_errors(&diags) {
         return Err(diags);
     }
@@ -411,7 +413,8 @@ mod tests {
             assert!(calls.windows(2).all(|w| w[1].0 >= w[0].0), "progress never goes back: {calls:?}");
             assert!(calls.iter().all(|c| c.0 <= c.1), "never beyond the total: {calls:?}");
             // Each section reports its planning, its reshaping and its end as it goes.
-            let sections = sections_of(&front_end(src, &options.interp).0).count();
+            let sections =
+                sections_of(&crate::interp::front_end(src, &options.interp, &|n| options.subs.get(n)).0).count();
             assert_eq!(calls.len(), 2 + 3 * sections, "{calls:?}");
         }
         r

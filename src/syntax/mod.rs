@@ -3,7 +3,9 @@
 //! from the program and parsing goes on at the next line). The dialect is grammar/gcode.ebnf.
 
 pub mod codes;
+pub mod expr;
 pub mod lexer;
+pub mod ngc;
 
 use crate::diag::{Diagnostic, Span};
 use codes::Support;
@@ -286,7 +288,7 @@ impl Piece {
                         None => d,
                     };
                     // A word before the lexical error may name an unsupported feature first.
-                    piece.diags.push(match check_block(src, &words, seen_words) {
+                    piece.diags.push(match check_block(src, 0, &words, seen_words) {
                         Err(earlier) if earlier.span.start < start => earlier,
                         _ => d,
                     });
@@ -304,7 +306,7 @@ impl Piece {
                     format!("control character U+{:04X} ignored", c as u32),
                 ));
             }
-            if let Err(d) = check_block(src, &words, seen_words) {
+            if let Err(d) = check_block(src, 0, &words, seen_words) {
                 piece.diags.push(d);
                 pos = next;
                 continue;
@@ -345,11 +347,13 @@ impl Piece {
 
 /// The rules on the words of one block: one word per letter (but G and M), known and
 /// supported codes, one code per modal group, no unsupported axis or O-word.
-fn check_block(src: &str, words: &[Word], seen_words: bool) -> Result<(), Diagnostic> {
+/// `src` is the text from offset `base` (the whole source, base 0; or one evaluated line).
+pub(crate) fn check_block(src: &str, base: usize, words: &[Word], seen_words: bool) -> Result<(), Diagnostic> {
     let mut letters = 0u32;
     let mut g_groups: [Option<u32>; codes::GGroup::NurbsEnd as usize + 1] = Default::default();
     let mut m_groups: [Option<u32>; 10] = [None; 10];
-    let text = |w: &Word| src[w.span.start..w.span.end].split_whitespace().collect::<String>();
+    let text =
+        |w: &Word| src.get(w.span.start - base..w.span.end - base).unwrap_or("").split_whitespace().collect::<String>();
     for w in words {
         match w.letter {
             b'G' => {
