@@ -12,7 +12,7 @@ use std::process::Command;
 
 use gcode_reshape::diag::has_errors;
 use gcode_reshape::geometry::{Curve, Plane};
-use gcode_reshape::interp::{Item, Options, Toolpath, front_end};
+use gcode_reshape::interp::{Feed, Item, Options, Toolpath, front_end};
 use gcode_reshape::syntax::ngc::uses_language;
 
 const RS274: &str = "/usr/bin/rs274";
@@ -83,7 +83,7 @@ fn ours(t: &Toolpath) -> Vec<[f64; 3]> {
         let k = if s.output.inch { 25.4 } else { 1.0 };
         for m in &s.moves {
             let e = m.curve.end_point() / k;
-            if !matches!(&m.curve, Curve::Line(l) if l.p0 == l.p1) {
+            if !matches!(&m.curve, Curve::Line(l) if l.p0 == l.p1) && m.feed != Feed::Rapid {
                 moves.push([e.x, e.y, e.z]);
             }
         }

@@ -19,7 +19,7 @@ pub fn run(inputs: &[PathBuf], block_delete: bool, machine: Option<&Path>, diale
         (None, None) => Dialect::default(),
     };
     let max_iterations = profile.and_then(|p| p.max_iterations);
-    let options = Options { block_delete, dialect, max_iterations };
+    let options = Options { block_delete, dialect, max_iterations, ..Options::default() };
     let mut ok = true;
     for path in inputs {
         let Ok(src) = read_text(path) else {

@@ -14,12 +14,13 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use gcode_reshape::diag::{self, Diagnostic};
+use gcode_reshape::interp::Rapids;
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::{FrictionArg, MethodArg, PostArgs, ShapeArgs};
+use crate::{FrictionArg, MethodArg, PostArgs, RapidsArg, ShapeArgs};
 
 /// A job failed; its diagnostics have been printed to stderr.
 #[derive(Debug)]
@@ -208,6 +209,10 @@ pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
             block_delete: shape.block_delete,
             dialect: profile.dialect,
             max_iterations: profile.max_iterations,
+            rapids: match shape.rapids {
+                RapidsArg::Dense => Rapids::Dense,
+                RapidsArg::Controller => Rapids::Controller,
+            },
         },
         subs: Default::default(),
     }

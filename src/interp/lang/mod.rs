@@ -245,7 +245,7 @@ impl Run<'_, '_> {
         let (site, line_no) = self.site(s, l);
         if l.deleted && self.interp.block_delete() {
             let b = Block { span: site, line: line_no, deleted: true, ..Block::default() };
-            self.interp.block_text(&b, &source.text[l.span.start..l.span.end]);
+            self.interp.block_evaluated(&b, &source.text[l.span.start..l.span.end]);
             return next;
         }
         let view = self.view(line_no);
@@ -328,7 +328,7 @@ impl Run<'_, '_> {
             percent: info.percent,
         };
         let before = self.interp.diags.len();
-        self.interp.block_text(&b, &concrete);
+        self.interp.block_evaluated(&b, &concrete);
         let new: Vec<Diagnostic> = self.interp.diags.drain(before..).collect();
         for mut d in new {
             if d.span != site {

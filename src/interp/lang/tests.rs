@@ -1,16 +1,19 @@
 //! The language end to end: a program in, its moves (end points) and messages out.
 
-use super::super::{Item, Options};
+use super::super::{Item, Options, Rapids};
 use crate::diag::render_all;
 
 /// The program's moves as `G0 text` passes and `L x,y,z` / `A x,y,z` feed moves, its
 /// comments, then its errors.
 fn run_with(src: &str, subs: super::Resolver) -> String {
-    let (t, d) = super::super::front_end(src, &Options::default(), subs);
+    // G0 as the controller's own (a pass), so that a rapid shows as its text.
+    let options = Options { rapids: Rapids::Controller, ..Options::default() };
+    let (t, d) = super::super::front_end(src, &options, subs);
     let mut out = String::new();
     for item in &t.items {
         match item {
             Item::Pass(p) => out.push_str(&format!("{}: {}\n", p.line, p.text)),
+            Item::Event(_) => {}
             Item::Section(s) => {
                 for m in &s.moves {
                     let e = m.curve.end_point();
