@@ -382,10 +382,11 @@ fn every_corpus_output_has_clean_sections_that_linuxcnc_takes() {
     let read: usize = results.iter().map(|r| r.read_by_rs274).sum();
     let failures: Vec<&String> = results.iter().flat_map(|r| &r.failures).collect();
     println!("{outputs} outputs checked, {read} of them read by rs274 too");
-    // 66 programs are accepted today, and every one posts on the shipped machines; rs274 takes
-    // 57 of them as input (a broken rs274 must not pass for a clean corpus).
-    assert!(outputs >= 60 * RUNS.len(), "only {outputs} outputs were made");
-    assert!(rs274.is_none() || read >= 30 * RUNS.len(), "rs274 read only {read} outputs");
+    // 56 plain programs are accepted today (those in the RS274/NGC language are left out, see
+    // check_program), and every one posts on the shipped machines; rs274 takes most of them as
+    // input (a broken rs274 must not pass for a clean corpus).
+    assert!(outputs >= 50 * RUNS.len(), "only {outputs} outputs were made");
+    assert!(rs274.is_none() || read >= 25 * RUNS.len(), "rs274 read only {read} outputs");
     assert!(
         failures.is_empty(),
         "{} failures:\n{}",
