@@ -25,9 +25,14 @@ pub fn run(
     }
     let src = read_text(input)?;
     let (_, profile) = load_profile(machine)?;
-    let shaping = shape_options(shape, &profile);
-    let options =
-        SimulateOptions { reshape: reshape.then(|| shaping.clone()), interp: shaping.interp, ..Default::default() };
+    let mut shaping = shape_options(shape, &profile);
+    shaping.subs = gcode_reshape::interp::lang::SubFiles::gather(&src, &super::sub_files(input));
+    let options = SimulateOptions {
+        reshape: reshape.then(|| shaping.clone()),
+        interp: shaping.interp,
+        subs: shaping.subs.clone(),
+        ..Default::default()
+    };
     let mut bar = MotionProgress::new("simulate");
     let result = simulate(&src, &profile, &options, &mut |done, total| bar.update(done, total));
     bar.finish();

@@ -31,12 +31,11 @@ impl Interp<'_> {
             return Ok(());
         }
         if let Some(r) = w.rotary() {
+            let mut word = String::from(r.letter as char);
+            crate::emit::push_shortest(&mut word, r.value);
             return Err(Diagnostic::error(
                 r.span,
-                format!(
-                    "rotary axis word {} in a feed move: rotary axes are not supported yet",
-                    self.text(r.span).trim()
-                ),
+                format!("rotary axis word {word} in a feed move: rotary axes are not supported yet"),
             )
             .with_hint("rotary words pass through only in G0 and other blocks that do not cut"));
         }
@@ -101,7 +100,7 @@ impl Interp<'_> {
         // The next rapid starts where this one ends, unless it was a G53 move.
         self.machine_known = !g53;
         if followed && self.options.rapids == Rapids::Dense {
-            e.rapid_comment = Some(comment_of(self.text(b.span)));
+            e.rapid_comment = Some(comment_of(self.block_src(b.span)));
             for l in [b'X', b'Y', b'Z', b'F'] {
                 if let Some(word) = w.get(l) {
                     e.motion_spans.push(word.span);
@@ -112,7 +111,7 @@ impl Interp<'_> {
             }
             // The comment line holds its comments; a message keeps its effect where it stands.
             for c in &b.comments {
-                let inner = self.text(c.span).trim_start_matches(['(', ';']).trim_start().to_ascii_uppercase();
+                let inner = self.block_src(c.span).trim_start_matches(['(', ';']).trim_start().to_ascii_uppercase();
                 if !["MSG,", "DEBUG,", "PRINT,", "LOG"].iter().any(|k| inner.starts_with(k)) {
                     e.motion_spans.push(c.span);
                 }
@@ -131,7 +130,7 @@ impl Interp<'_> {
         }
         if self.options.rapids == Rapids::Dense && w.g(GGroup::Motion).is_none() {
             // The dense blocks before it leave G1 in force: the modal G0 it relies on is written.
-            e.text = Some(with_g0(b, self.text(b.span)));
+            e.text = Some(with_g0(b, self.block_src(b.span)));
         }
     }
 

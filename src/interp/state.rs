@@ -49,6 +49,8 @@ pub struct Interp<'a> {
     pub(super) nurbs: Option<NurbsBlock>,
     /// The P Q offsets of the previous block when it was a G5 (for a G5 without I J).
     pub(super) last_g5_pq: Option<[f64; 2]>,
+    /// The block's span and evaluated text while a line of the language is interpreted.
+    evaluated: Option<(Span, String)>,
 }
 
 /// What one block does.
@@ -106,6 +108,7 @@ impl<'a> Interp<'a> {
             deferred: Vec::new(),
             nurbs: None,
             last_g5_pq: None,
+            evaluated: None,
         }
     }
 
@@ -133,8 +136,43 @@ impl<'a> Interp<'a> {
         Some(if self.inverse_time || self.feed_scale == self.scale() { f } else { f * self.feed_scale / self.scale() })
     }
 
+    pub(super) fn block_delete(&self) -> bool {
+        self.options.block_delete
+    }
+
+    /// The coordinate system in force as G code times 10 (540 for G54).
+    pub(super) fn coord_system(&self) -> u32 {
+        self.modal[GGroup::CoordSystem as usize].unwrap_or(G54)
+    }
+
+    /// The motion mode as G code times 10; `None` after G80 and at the start.
+    pub(super) fn motion_mode(&self) -> Option<u32> {
+        self.motion
+    }
+
     pub(super) fn scale(&self) -> f64 {
         if self.inch { 25.4 } else { 1.0 }
+    }
+
+    /// The text of `span` of the block being interpreted: the evaluated line's for a line of
+    /// the language (`block_evaluated`), else the source's.
+    pub(super) fn block_src(&self, span: Span) -> &str {
+        match &self.evaluated {
+            Some((line, text)) if span == *line => text,
+            Some((line, text)) => {
+                let at = |k: usize| k.saturating_sub(line.start).min(text.len());
+                text.get(at(span.start)..at(span.end)).unwrap_or("")
+            }
+            None => self.text(span),
+        }
+    }
+
+    /// [`Interp::block_text`] of an evaluated line of the language (its words' spans index
+    /// `text` from `b.span.start`).
+    pub(super) fn block_evaluated(&mut self, b: &Block, text: &str) {
+        self.evaluated = Some((b.span, text.to_string()));
+        self.block_text(b, text);
+        self.evaluated = None;
     }
 
     pub(super) fn text(&self, span: Span) -> &'a str {
@@ -146,7 +184,13 @@ impl<'a> Interp<'a> {
     }
 
     pub fn block(&mut self, b: &Block) {
-        let text = self.text(b.span);
+        self.block_text(b, self.text(b.span));
+    }
+
+    /// [`Interp::block`] of a block whose text is `text` rather than the source's (a line
+    /// of the language, its values evaluated: `b`'s word spans index `text` from
+    /// `b.span.start`).
+    pub fn block_text(&mut self, b: &Block, text: &str) {
         if b.percent || (b.deleted && self.options.block_delete) {
             self.stop_pass(b.line, text);
             return;
@@ -156,7 +200,7 @@ impl<'a> Interp<'a> {
             return;
         }
         if b.words.is_empty() {
-            self.non_stop(b, text.to_string(), &[]);
+            self.non_stop(b, text, text.to_string(), &[]);
             return;
         }
         if b.words.iter().all(|w| w.letter == b'O') {

@@ -36,11 +36,18 @@ pub struct SimulateOptions {
     pub interp: interp::Options,
     /// RK4 sub-steps per period.
     pub substeps: usize,
+    /// Subroutine files the program calls (`o<name> call`), read by the binary.
+    pub subs: crate::interp::lang::SubFiles,
 }
 
 impl Default for SimulateOptions {
     fn default() -> Self {
-        SimulateOptions { reshape: None, interp: interp::Options::default(), substeps: DEFAULT_SUBSTEPS }
+        SimulateOptions {
+            reshape: None,
+            interp: interp::Options::default(),
+            substeps: DEFAULT_SUBSTEPS,
+            subs: Default::default(),
+        }
     }
 }
 
@@ -147,15 +154,20 @@ pub fn simulate(
     options: &SimulateOptions,
     progress: Progress,
 ) -> Result<SimulateOutput, Vec<Diagnostic>> {
-    let (toolpath, diags) = super::front_end(src, &options.interp);
+    let (toolpath, diags) = interp::front_end(src, &options.interp, &|n| options.subs.get(n));
     if has_errors(&diags) {
         return Err(diags);
     }
     let limits = profile.limits();
     let dt = profile.period_s();
     let post = match &options.reshape {
-        Some(p) => PostOptions { interp: options.interp, ..p.clone() },
-        None => PostOptions { no_reshape: true, interp: options.interp, ..PostOptions::default() },
+        Some(p) => PostOptions { interp: options.interp, subs: options.subs.clone(), ..p.clone() },
+        None => PostOptions {
+            no_reshape: true,
+            interp: options.interp,
+            subs: options.subs.clone(),
+            ..PostOptions::default()
+        },
     };
     // The command is the one `post` writes: its plan, its reshaping, its rounding, its dwells.
     let out = super::post::post_with(src, profile, &post, Keep::Sections, &mut |_, _| {})?;
