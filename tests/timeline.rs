@@ -35,9 +35,9 @@ fn worst_um(src: &str, p: &Profile, reshape: bool, rapids: Rapids) -> f64 {
 
 #[test]
 fn hard_cases_of_real_jobs_in_one_continuous_run() {
-    // Bounds with some room over what is measured (README "Results"): alternate 0.82 um,
-    // dwell-between 0.14 um, short-cuts 0.68 um, plunge-cut-retract 0.5 to 1.2 um (its Z
-    // retract after a standstill of a minute, in the Stribeck band).
+    // Bounds with some room over what is measured (README): alternate 0.71 um, dwell-between
+    // 0.14 um, short-cuts 0.66 um, plunge-cut-retract 0.27 to 1.2 um (its Z retract after a
+    // standstill of a minute, in the Stribeck band).
     let cases = [("alternate", 1.0), ("dwell-between", 0.5), ("short-cuts", 1.0), ("plunge-cut-retract", 2.0)];
     for machine in MACHINES {
         let p = profile(machine);

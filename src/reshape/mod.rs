@@ -48,6 +48,12 @@ pub struct AxisDrive<'a> {
     pub friction: &'a (dyn Friction + Sync),
 }
 
+/// Residuals of the exact method's iteration from which its samples are repaired one step ahead
+/// (`exact::repair`), mm. Below it stand the 0.1 to 0.3 um that a command linear between the
+/// samples leaves at the plan's acceleration jumps (`exact.rs`), which a one-step solve could
+/// only trade for the alternating mode, at the cost of a root solve per sample.
+const REPAIR_FROM_MM: f64 = 3e-4;
+
 /// Sections from this many samples on run the exact method with the friction tabulated
 /// (`table.rs`: 4100 evaluations to build, against some 50 a sample without it).
 const TABULATE_FROM: usize = 1000;
@@ -264,9 +270,9 @@ fn shape<F: Friction + ?Sized>(
         };
         let (r, states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
         refinement = r;
-        let repaired = (refinement.residual_mm > opts.tolerance_mm).then(|| {
+        let repaired = (refinement.residual_mm > REPAIR_FROM_MM).then(|| {
             let (mut c, mut st) = (cmd.clone(), states.clone());
-            let left = exact::repair(xd, &mut c, &model, &mut st, opts.tolerance_mm, m_end);
+            let left = exact::repair(xd, &mut c, &model, &mut st, REPAIR_FROM_MM, m_end);
             (c, st, left)
         });
         let plain = finish(cmd, states);
