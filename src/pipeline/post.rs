@@ -17,7 +17,7 @@ use crate::{AXES, AXIS_NAMES};
 
 use super::Progress;
 use super::bounds::{JobSize, section_min_s};
-use super::timeline::{AxisTwin, Timeline};
+use super::timeline::Timeline;
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PostOptions {
@@ -225,10 +225,10 @@ pub fn post_with(
     let sections: Vec<&Section> = sections_of(&toolpath).collect();
     let plan_at = |i: usize| sections.get(i).map(|s| plan::plan_section(s, &limits));
     // The reshaper's model of each axis, carried through the whole timeline.
-    let twins: [Option<AxisTwin>; AXES] = std::array::from_fn(|a| {
+    let twins: [Option<AxisDrive>; AXES] = std::array::from_fn(|a| {
         let ax = profile.axes[a].as_ref().filter(|_| !options.no_reshape)?;
         let friction: &(dyn Friction + Sync) = if options.friction_none { &NoFriction } else { friction_of(ax)? };
-        Some(AxisTwin { model: ax.model, friction })
+        Some(AxisDrive { model: ax.model, friction })
     });
     let mut timeline = Timeline::default();
     let mut dwells = Vec::new();
@@ -334,7 +334,7 @@ pub fn post_with(
 fn reshape_command(
     s: &Section,
     t: &Trajectory,
-    twins: &[Option<AxisTwin>; AXES],
+    twins: &[Option<AxisDrive>; AXES],
     options: &PostOptions,
     start: &[AxisState; AXES],
 ) -> reshape::SectionShape {

@@ -3,15 +3,16 @@
 //! leave the machine's state unknown, so that each section is reshaped from the state that
 //! everything before it left.
 //!
-//! One model serves the post and the twin alike: `post` runs it with the reshaper's own
-//! dynamics and friction (the profile's model and trained SNN, never `plant`), `simulate` and
-//! the report with the plant's.
+//! `post` carries it with the reshaper's own dynamics and friction (the profile's model and
+//! trained SNN, never `plant`). `simulate` runs the plant through the same timeline in one
+//! continuous run, with the same plan of the controller's rapids (`rapid_samples`).
 
 use crate::AXES;
 use crate::geometry::{Curve, Line, Vec3};
 use crate::interp::{Event, Feed, Move};
 use crate::plan::{self, Limits};
-use crate::servo::{self, AxisModel, AxisState, Friction};
+use crate::reshape::AxisDrive;
+use crate::servo::{self, AxisState};
 
 /// The longest settling dwell written after a controller rapid, s.
 pub const SETTLE_MAX_S: f64 = 2.0;
@@ -24,12 +25,6 @@ const SETTLED_PERIODS: usize = 5;
 /// A section may start where the state says the axis stands within this, mm: farther, the
 /// state is not the one the section continues (a move the post does not follow).
 const SAME_PLACE_MM: f64 = 0.01;
-
-/// The model of one axis: its dynamics and the friction it is run with.
-pub struct AxisTwin<'a> {
-    pub model: AxisModel,
-    pub friction: &'a (dyn Friction + Sync),
-}
 
 /// Where the model stands between sections.
 #[derive(Clone, Debug)]
@@ -81,7 +76,7 @@ impl Timeline {
     /// After an event between sections. A controller rapid is run through the model and then
     /// held until every axis stands: the periods of that settling dwell are returned (the post
     /// writes them as a G4).
-    pub fn event(&mut self, event: &Event, twins: &[Option<AxisTwin>; AXES], limits: &Limits) -> Option<usize> {
+    pub fn event(&mut self, event: &Event, twins: &[Option<AxisDrive>; AXES], limits: &Limits) -> Option<usize> {
         match *event {
             Event::Unknown => {
                 *self = Timeline::default();
@@ -110,7 +105,7 @@ impl Timeline {
     /// Runs the model through a rapid's samples from the known states (rest at its start
     /// elsewhere), then holds the end until each axis has stood still for a few periods:
     /// the settling periods.
-    fn run_rapid(&mut self, points: &[[f64; AXES]], twins: &[Option<AxisTwin>; AXES], dt: f64) -> usize {
+    fn run_rapid(&mut self, points: &[[f64; AXES]], twins: &[Option<AxisDrive>; AXES], dt: f64) -> usize {
         let Some(&first) = points.first() else { return 0 };
         let end = *points.last().expect("a rapid has samples");
         let start = self.start_of(first);

@@ -167,9 +167,14 @@ impl<F: Friction + ?Sized> Sampled<'_, F> {
 
     /// Position after one period from `s` with the command going from `x0` to `x1`.
     fn reach(&self, s: &AxisState, x0: f64, x1: f64) -> f64 {
+        self.advance(s, x0, x1).x
+    }
+
+    /// The state after one period from `s` with the command going from `x0` to `x1`.
+    pub(crate) fn advance(&self, s: &AxisState, x0: f64, x1: f64) -> AxisState {
         let mut s = *s;
         servo::step_with(self.m, self.f, &mut s, x0, x1, self.dt, self.substeps);
-        s.x
+        s
     }
 }
 /// Stage 1's linear inverse (no friction) of a desired correction `r` of the positions: the
@@ -335,11 +340,7 @@ pub(crate) fn repair<F: Friction + ?Sized>(
         stretches.push((a, b));
         k = b;
     }
-    let step = |s: &AxisState, x0: f64, x1: f64| {
-        let mut s = *s;
-        servo::step_with(model.m, model.f, &mut s, x0, x1, model.dt, model.substeps);
-        s
-    };
+    let step = |s: &AxisState, x0: f64, x1: f64| model.advance(s, x0, x1);
     // The largest residual from sample `a` to `until` (exclusive) of the command `c`, whose
     // first value is sample a - 1's, run from state `s`.
     let run_from = |c: &[f64], s: AxisState, a: usize, until: usize, out: &mut Vec<AxisState>| {
@@ -425,11 +426,7 @@ pub(crate) fn land<F: Friction + ?Sized>(
     if m < 2 || m >= x.len() {
         return;
     }
-    let step = |s: &AxisState, x0: f64, x1: f64| {
-        let mut s = *s;
-        servo::step_with(model.m, model.f, &mut s, x0, x1, model.dt, model.substeps);
-        s
-    };
+    let step = |s: &AxisState, x0: f64, x1: f64| model.advance(s, x0, x1);
     for k in m.saturating_sub(LANDING).max(1)..m - 1 {
         let s = states[k - 1];
         let g = |xk: f64| model.reach(&s, cmd[k - 1], xk) - x[k];

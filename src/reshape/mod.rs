@@ -204,7 +204,8 @@ pub fn reshape_axis_from(
 
 /// The state of an axis that stands while its command holds at `x_cmd` for `duration_s`: held
 /// by stiction, its integral grows with the error it stands at (a drive's held torque). An
-/// axis that moves when the hold begins is left as it is: the caller runs the model then.
+/// axis still moving when the hold begins (a controller rapid whose settling reached its bound)
+/// is left as it is: an approximation, not a model run.
 pub fn hold(s: AxisState, x_cmd: f64, duration_s: f64) -> AxisState {
     if s.v != 0.0 {
         return s;
@@ -244,7 +245,6 @@ fn shape<F: Friction + ?Sized>(
         let tail = tail::settle(m, dt, end, u_hold, opts.settle_mm, max_tail);
         cmd.extend(tail.iter().map(|e| x_end + e));
     };
-    let step = |s: &mut AxisState, x0: f64, x1: f64| crate::servo::step_with(m, f, s, x0, x1, dt, substeps);
     // The model's state at sample `stepped_to` of the command.
     let (end_state, stepped_to);
     if method == Method::Exact {
@@ -263,7 +263,7 @@ fn shape<F: Friction + ?Sized>(
             let mut s = states[from];
             let mut worst = 0.0f64;
             for k in from + 1..cmd.len() {
-                step(&mut s, cmd[k - 1], cmd[k]);
+                s = model.advance(&s, cmd[k - 1], cmd[k]);
                 worst = worst.max((xd.get(k).unwrap_or(&x_end) - s.x).abs());
             }
             (cmd, s, worst)
@@ -308,7 +308,7 @@ fn shape<F: Friction + ?Sized>(
     // The state the command leaves: the model run on to its end.
     let mut s = end_state;
     for w in cmd[stepped_to..].windows(2) {
-        step(&mut s, w[0], w[1]);
+        s = model.advance(&s, w[0], w[1]);
     }
     Reshaped { cmd, tail, refinement, predicted_mm, end: s }
 }
