@@ -31,7 +31,7 @@ pub struct Profile {
     pub decimals: u32,
     /// Indexed by axis (0 = x, 1 = y, 2 = z); `None` where the profile has no such axis.
     pub axes: [Option<AxisProfile>; AXES],
-    /// How large a job may be (keys `job_motion_max_s`, `job_samples_max`, `job_output_max_mb`).
+    /// How large a job may be (keys `job_motion_max_s`, `job_samples_max`, `job_section_samples_max`, `job_output_max_mb`).
     pub job: JobBounds,
     /// The controller the programs are written for (key `dialect`, default `"linuxcnc"`).
     pub dialect: Dialect,
@@ -48,14 +48,23 @@ pub struct JobBounds {
     pub motion_max_s: f64,
     /// Dense samples of the whole job.
     pub samples_max: u64,
+    /// Dense samples of one section: a section is planned and reshaped whole, at about 250
+    /// bytes a sample, so this bounds the job's memory.
+    pub section_samples_max: u64,
     /// Size of the written program, MB (2^20 bytes).
     pub output_max_mb: f64,
 }
 
 impl Default for JobBounds {
-    /// An eight-hour shift of motion at the paper's 1 ms period, and the program it writes.
+    /// An eight-hour shift of motion at the paper's 1 ms period, and the program it writes;
+    /// a section of some 67 minutes at 1 ms (about 1 GB while it is planned).
     fn default() -> Self {
-        JobBounds { motion_max_s: 8.0 * 3600.0, samples_max: 30_000_000, output_max_mb: 2048.0 }
+        JobBounds {
+            motion_max_s: 8.0 * 3600.0,
+            samples_max: 30_000_000,
+            section_samples_max: 4_000_000,
+            output_max_mb: 2048.0,
+        }
     }
 }
 
@@ -126,6 +135,7 @@ struct RawProfile {
     job_motion_max_s: Option<Spanned<f64>>,
     #[serde(default)]
     job_samples_max: Option<Spanned<f64>>,
+    job_section_samples_max: Option<Spanned<f64>>,
     #[serde(default)]
     job_output_max_mb: Option<Spanned<f64>>,
     axes: Spanned<BTreeMap<String, Spanned<RawAxis>>>,
@@ -203,6 +213,10 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
             .job_samples_max
             .as_ref()
             .map_or(defaults.samples_max, |v| c.positive("job_samples_max", v) as u64),
+        section_samples_max: raw
+            .job_section_samples_max
+            .as_ref()
+            .map_or(defaults.section_samples_max, |v| c.positive("job_section_samples_max", v) as u64),
         output_max_mb: raw
             .job_output_max_mb
             .as_ref()

@@ -1,5 +1,5 @@
 //! A job's size against the profile's bounds (`job_motion_max_s`, `job_samples_max`,
-//! `job_output_max_mb`): checked from the programmed lengths and feeds before anything is
+//! `job_section_samples_max`, `job_output_max_mb`): checked from the programmed lengths and feeds before anything is
 //! planned, then again on the planned samples as the job goes, so that no program makes a job
 //! run for hours or exhaust memory. Each refusal names the block, the figure and the bound.
 
@@ -61,10 +61,12 @@ impl JobSize {
         for item in &toolpath.items {
             let crate::interp::Item::Section(s) = item else { continue };
             let per_block = block_min_bytes(s, profile) as f64;
+            let mut section = 0.0;
             for m in &s.moves {
                 let t = move_min_s(m, profile);
                 motion_s += t;
                 samples += t / period_s;
+                section += t / period_s;
                 bytes += t / period_s * per_block;
                 let beyond = if motion_s > b.motion_max_s {
                     Some(format!(
@@ -76,6 +78,12 @@ impl JobSize {
                     Some(format!(
                         "at least {samples:.0} samples, beyond the profile's job_samples_max = {}",
                         b.samples_max
+                    ))
+                } else if section > b.section_samples_max as f64 {
+                    Some(format!(
+                        "at least {section:.0} samples in one section (a run of feed moves without a stop, planned \
+                         whole), beyond the profile's job_section_samples_max = {}",
+                        b.section_samples_max
                     ))
                 } else if bytes / MB > b.output_max_mb {
                     Some(format!(
@@ -117,6 +125,11 @@ impl JobSize {
             )
         } else if self.samples > b.samples_max {
             format!("{} planned samples, beyond the profile's job_samples_max = {}", self.samples, b.samples_max)
+        } else if samples as u64 > b.section_samples_max {
+            format!(
+                "{samples} planned samples in one section, beyond the profile's job_section_samples_max = {}",
+                b.section_samples_max
+            )
         } else if written as f64 / MB > b.output_max_mb {
             format!(
                 "{:.1} MB of output, beyond the profile's job_output_max_mb = {}",
@@ -185,6 +198,15 @@ mod tests {
         assert_eq!(check("G0 X0\nG1 X100 F6000\nM30\n", "job_output_max_mb = 0.04"), Ok(()));
         // G93 blocks take their programmed time.
         assert!(check("G0 X0\nG93 G1 X1 F0.001\nM30\n", "").is_err());
+        // One section is bounded on its own: two sections of 2000 samples pass 3000 a section.
+        let two = "G0 X0\nG1 X100 F6000\nG0 X0\nG1 X100 F6000\nM30\n";
+        assert_eq!(check(two, "job_section_samples_max = 3000"), Ok(()));
+        assert_eq!(
+            check("G0 X0\nG1 X100 F6000\nG1 X0\nM30\n", "job_section_samples_max = 3000"),
+            Err("G1 X0: the job reaches at least 4000 samples in one section (a run of feed moves without a stop, \
+                 planned whole), beyond the profile's job_section_samples_max = 3000 at this block"
+                .into())
+        );
     }
 
     #[test]
