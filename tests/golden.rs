@@ -182,7 +182,8 @@ fn samples_match_their_golden_outputs() {
         check_dense(&name, &plain);
         let mut machines = vec!["paper-test1"];
         if name == "butterfly" {
-            machines.push("paper-test2");
+            // The Test 2 machine, and a PI drive (kd = 0).
+            machines.extend(["paper-test2", "paper-test1-pi"]);
         }
         for m in machines {
             let (ok, shaped, stderr) = post_with(sample, m, &[]);

@@ -88,3 +88,28 @@ fn controller_rapids_stop_and_settle_before_the_cut() {
     let out = post_with(&src, &p, &plain, Keep::Nothing, &mut |_, _| {}).unwrap();
     assert!(out.dwells.iter().all(|&s| s == 0.0), "{:?}", out.dwells);
 }
+
+#[test]
+fn drives_without_kd_or_without_ki_are_reshaped() {
+    // machines/paper-test1-pi.toml: the Test 1 machine with kd = 0, a PI drive barely damped
+    // (it rings at 20 Hz unshaped); and the same machine with ki = 0, a PD drive. Measured
+    // (README): the butterfly 0.63 um on PI against 581 um unshaped, 0.23 um on PD against 361.
+    let src = std::fs::read_to_string(format!("{ROOT}/samples/butterfly.nc")).unwrap();
+    let pi = profile("paper-test1-pi");
+    assert!(pi.axes.iter().flatten().all(|a| a.model.kd == 0.0));
+    let text = std::fs::read_to_string(format!("{ROOT}/machines/paper-test1.toml")).unwrap();
+    let pd = machine::load(&text.replace("ki = 1000.0", "ki = 0.0")).unwrap();
+    for (name, p, bound) in [("PI", &pi, 1.0), ("PD", &pd, 0.5)] {
+        let unshaped = worst_um(&src, p, false, Rapids::Dense);
+        let reshaped = worst_um(&src, p, true, Rapids::Dense);
+        println!("butterfly on the {name} drive: unshaped {unshaped:.3} um, reshaped {reshaped:.3} um");
+        assert!(reshaped <= bound, "{name}: {reshaped} um");
+        assert!(unshaped >= 300.0 * reshaped, "{name}: {unshaped} against {reshaped} um");
+    }
+    // A plunge, a slow cut and a retract on the PI drive: far below unshaped, not yet within
+    // a micron (its stops and take-offs in the twin's friction, which the model only learned).
+    let src = sample("plunge-cut-retract");
+    let (unshaped, reshaped) = (worst_um(&src, &pi, false, Rapids::Dense), worst_um(&src, &pi, true, Rapids::Dense));
+    println!("plunge-cut-retract on the PI drive: unshaped {unshaped:.3} um, reshaped {reshaped:.3} um");
+    assert!(reshaped * 10.0 <= unshaped, "{reshaped} against {unshaped} um");
+}

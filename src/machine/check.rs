@@ -90,7 +90,7 @@ impl<'a> Checker<'a> {
     /// (K = ka kt rg) must be stable (Routh: all coefficients positive and
     /// (B + K kd) K kp > J K ki).
     pub fn gains(&mut self, m: &AxisModel, kp: &Spanned<f64>, ki: &Spanned<f64>, kd: &Spanned<f64>) {
-        let hint = "the roots of kd s^2 + kp s + ki must lie in the left half plane: kp > 0, ki > 0, kd >= 0";
+        let hint = "the roots of kd s^2 + kp s + ki must lie in the left half plane: kp > 0, ki >= 0, kd >= 0";
         let unstable =
             |why: String| format!("PID gains kp {}, ki {}, kd {} make the inverse unstable: {why}", m.kp, m.ki, m.kd);
         if m.kd < 0.0 {
@@ -101,7 +101,8 @@ impl<'a> Checker<'a> {
             let why =
                 if m.kd == 0.0 && m.kp == 0.0 { "kp = kd = 0 leave no zero to cancel".into() } else { root_text(m) };
             self.error_at_key(kp, unstable(why)).hints.push(hint.into());
-        } else if m.ki <= 0.0 {
+        } else if m.ki < 0.0 {
+            // ki = 0 (a PD or P drive) leaves e's law first order or algebraic: fine.
             self.error_at_key(ki, unstable(root_text(m))).hints.push(hint.into());
         }
         let k = m.ka * m.kt * m.rg;

@@ -166,11 +166,9 @@ fn non_positive_values() {
 
 #[test]
 fn unstable_gains() {
-    let hint = "the roots of kd s^2 + kp s + ki must lie in the left half plane: kp > 0, ki > 0, kd >= 0";
-    check(
-        &edit("ki = 1000.0", "ki = 0.0"),
-        &["20:1: PID gains kp 1000, ki 0, kd 10 make the inverse unstable: a root at s = 0.000000"],
-    );
+    let hint = "the roots of kd s^2 + kp s + ki must lie in the left half plane: kp > 0, ki >= 0, kd >= 0";
+    // ki = 0: a PD drive, reshaped like the others.
+    check(&edit("ki = 1000.0", "ki = 0.0"), &[]);
     check(
         &edit("ki = 1000.0", "ki = -10.0"),
         &["20:1: PID gains kp 1000, ki -10, kd 10 make the inverse unstable: a root at s = 0.009999"],
@@ -185,7 +183,7 @@ fn unstable_gains() {
             "21:1: PID gains kp 1000, ki 1000, kd -1 make the inverse unstable: kd < 0 gives a root in the right half plane",
         ],
     );
-    let d = load(&edit("ki = 1000.0", "ki = 0.0")).unwrap_err();
+    let d = load(&edit("ki = 1000.0", "ki = -10.0")).unwrap_err();
     assert_eq!(d[0].hints, [hint]);
     // kd = 0 is a first-order inverse, fine with kp, ki > 0.
     check(&edit("kd = 10.0", "kd = 0.0"), &[]);

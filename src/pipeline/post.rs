@@ -402,11 +402,11 @@ fn check_axes(toolpath: &Toolpath, profile: &Profile, options: &PostOptions) -> 
     }
     for a in 0..AXES {
         if let (Some(span), Some(ax)) = (first_move[a], &profile.axes[a])
-            && let Err(why) = reshape::invertible(&ax.model)
+            && let Err(why) = reshape::invertible(&ax.model, options.method)
         {
             // Writing the planned trajectory as if it were reshaped would hide it.
             diags.push(Diagnostic::error(span, format!("axis {} cannot be reshaped: {why}", AXIS_NAMES[a])).with_hint(
-                "post with --no-reshape to write the planned trajectory unshaped, or give the profile the drive's kd",
+                "the exact method (the default) reshapes PID, PI and PD drives; post with --no-reshape to write the planned trajectory unshaped",
             ));
         }
     }

@@ -89,6 +89,12 @@ pub(crate) fn pid_law_from<F: Friction + ?Sized>(
             if t1 <= t0 {
                 continue;
             }
+            if m.kd == 0.0 {
+                // A PI (or P) drive: kp e + ki ie = u is algebraic in e, and ie' = e =
+                // (u - ki ie) / kp a first-order ODE (its root -ki / kp is stable).
+                (ek, ie) = pi_part(m, &u, dir, t0, t1, ie);
+                continue;
+            }
             let h = (t1 - t0) / STAGE1_SUBSTEPS as f64;
             let map = if h == h_std { std_map } else { substep_map(h, m) };
             // The end of one sub-step is the start of the next: u there is evaluated once.
@@ -110,6 +116,23 @@ pub(crate) fn pid_law_from<F: Friction + ?Sized>(
         e[k + 1] = ek;
     }
     (e, EndState { e: ek, ie })
+}
+
+/// Stage 1 of a PI drive over the part [t0, t1] of a period with the input `u(t, dir)`: RK4 on
+/// ie' = (u - ki ie) / kp from `ie`, and e = (u - ki ie) / kp at its end.
+fn pi_part(m: &AxisModel, u: &dyn Fn(f64, f64) -> f64, dir: f64, t0: f64, t1: f64, ie: f64) -> (f64, f64) {
+    let h = (t1 - t0) / STAGE1_SUBSTEPS as f64;
+    let rhs = |t: f64, ie: f64| (u(t, dir) - m.ki * ie) / m.kp;
+    let mut ie = ie;
+    for j in 0..STAGE1_SUBSTEPS {
+        let t = t0 + j as f64 * h;
+        let k1 = rhs(t, ie);
+        let k2 = rhs(t + 0.5 * h, ie + 0.5 * h * k1);
+        let k3 = rhs(t + 0.5 * h, ie + 0.5 * h * k2);
+        let k4 = rhs(t + h, ie + h * k3);
+        ie += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    }
+    (rhs(t1, ie), ie)
 }
 
 /// One RK4 step of length `h` of the PID law kd e' + kp e + ki ie = u, ie' = e, as the linear
@@ -202,12 +225,15 @@ fn learn(r: &[f64], dt: f64, m: &AxisModel, out: &mut Vec<f64>) {
     // from running those steps on unit inputs, so each period costs eight products and no
     // division (the steps themselves divide by kd at every stage).
     let period = |e: f64, ie: f64, du0: f64, slope: f64| {
+        let u = |tau: f64, _dir: f64| du0 + slope * tau;
+        if m.kd == 0.0 {
+            return pi_part(m, &u, 0.0, 0.0, dt, ie);
+        }
         let (mut e, mut ie) = (e, ie);
         let h = dt / STAGE1_SUBSTEPS as f64;
-        let u = |tau: f64| du0 + slope * tau;
         for j in 0..STAGE1_SUBSTEPS {
             let t = j as f64 * h;
-            (e, ie) = law_step(h, m, e, ie, [u(t), u(t + 0.5 * h), u(t + h)]);
+            (e, ie) = law_step(h, m, e, ie, [u(t, 0.0), u(t + 0.5 * h, 0.0), u(t + h, 0.0)]);
         }
         (e, ie)
     };
@@ -397,6 +423,146 @@ pub(crate) fn repair<F: Friction + ?Sized>(
     }
     (1..=last).map(|k| (x[k] - states[k].x).abs()).fold(0.0, f64::max)
 }
+
+/// Damped Gauss-Newton (Levenberg-Marquardt) on a window of the command: the samples
+/// `cmd[a..b]` are chosen to minimise the squared residual x_model(t_k) - x_k over k in
+/// `a..until` (`x` held at `x_end` past its end), the model starting in `s0` at sample a - 1
+/// with the command `cmd[a - 1]`; `cmd` holds at least `until` samples. The Jacobian is taken by
+/// differences (b - a model runs over the window an iteration). For the take-off and the stop
+/// of a drive without kd, where the learning iteration's filtered update cannot follow the
+/// breakaway and one step ahead is unstable. Keeps the command only where it is better;
+/// returns the largest residual over the window.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn window_fit<F: Friction + ?Sized>(
+    x: &[f64],
+    x_end: f64,
+    cmd: &mut [f64],
+    model: &Sampled<F>,
+    s0: AxisState,
+    a: usize,
+    b: usize,
+    until: usize,
+) -> f64 {
+    use nalgebra::{DMatrix, DVector};
+    let until = until.min(cmd.len());
+    let b = b.min(until);
+    if a == 0 || a >= b {
+        return 0.0;
+    }
+    let desired = |k: usize| x.get(k).copied().unwrap_or(x_end);
+    let residual = |c: &[f64], out: &mut DVector<f64>| {
+        let mut s = s0;
+        for k in a..until {
+            s = model.advance(&s, c[k - 1], c[k]);
+            out[k - a] = s.x - desired(k);
+        }
+    };
+    let (rows, cols) = (until - a, b - a);
+    let mut r = DVector::zeros(rows);
+    residual(cmd, &mut r);
+    let worst = |r: &DVector<f64>| r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut trial = cmd.to_vec();
+    let mut rt = DVector::zeros(rows);
+    let mut jac = DMatrix::zeros(rows, cols);
+    let mut lambda = 1e-3;
+    let h = 1e-6;
+    for _ in 0..WINDOW_ITERATIONS {
+        if worst(&r) < 1e-7 {
+            break;
+        }
+        for j in 0..cols {
+            trial.copy_from_slice(cmd);
+            trial[a + j] += h;
+            residual(&trial, &mut rt);
+            jac.set_column(j, &((&rt - &r) / h));
+        }
+        let jtj = jac.transpose() * &jac;
+        let jtr = jac.transpose() * &r;
+        let scale = jtj.diagonal().max().max(1e-30);
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut m = jtj.clone();
+            for d in 0..cols {
+                m[(d, d)] += lambda * scale;
+            }
+            let Some(step) = m.cholesky().map(|c| c.solve(&jtr)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            trial.copy_from_slice(cmd);
+            for j in 0..cols {
+                trial[a + j] -= step[j];
+            }
+            residual(&trial, &mut rt);
+            if rt.norm_squared() < r.norm_squared() {
+                cmd.copy_from_slice(&trial);
+                std::mem::swap(&mut r, &mut rt);
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    worst(&r)
+}
+
+/// [`window_fit`] on each stretch of samples before `last` where the model's residual for
+/// `cmd` is beyond `tol_mm`, with `WINDOW_MARGIN` samples on either side (at most
+/// `WINDOW_MAX` free samples a window), in order, each from the states the windows before
+/// it left; `states` (the model's, for `cmd`) is kept up to date.
+pub(crate) fn fit_stretches<F: Friction + ?Sized>(
+    x: &[f64],
+    x_end: f64,
+    cmd: &mut [f64],
+    model: &Sampled<F>,
+    states: &mut [AxisState],
+    tol_mm: f64,
+    last: usize,
+) {
+    let n = states.len().min(cmd.len());
+    let last = last.min(n);
+    let mut k = 1;
+    while k < last {
+        if (x[k] - states[k].x).abs() <= tol_mm {
+            k += 1;
+            continue;
+        }
+        let a = k.saturating_sub(WINDOW_MARGIN).max(1);
+        let mut b = k + 1;
+        while b < last && b < a + WINDOW_MAX && (x[b] - states[b].x).abs() > tol_mm {
+            b += 1;
+        }
+        let b = (b + WINDOW_MARGIN).min(a + WINDOW_MAX).min(n);
+        let until = (b + WINDOW_MARGIN).min(n);
+        window_fit(x, x_end, cmd, model, states[a - 1], a, b, until);
+        // The states from the window on, up to where the next window may start.
+        let next = (b + 1).min(n);
+        for j in a..n {
+            states[j] = model.advance(&states[j - 1], cmd[j - 1], cmd[j]);
+            if j >= next && (x[j] - states[j].x).abs() > tol_mm {
+                break;
+            }
+        }
+        k = b.max(k + 1);
+    }
+    // The samples after the last window run on from the new states.
+    let mut j = k.min(n);
+    while j < n {
+        states[j] = model.advance(&states[j - 1], cmd[j - 1], cmd[j]);
+        j += 1;
+    }
+}
+
+/// Samples on either side of a stretch that [`fit_stretches`] fits, and the most it fits at once.
+const WINDOW_MARGIN: usize = 10;
+const WINDOW_MAX: usize = 60;
+
+/// Gauss-Newton iterations of [`window_fit`].
+const WINDOW_ITERATIONS: usize = 8;
 
 /// Samples before the end of motion that [`land`] solves one by one.
 pub(crate) const LANDING: usize = 6;

@@ -58,6 +58,13 @@ const REPAIR_FROM_MM: f64 = 3e-4;
 /// (`table.rs`: 4100 evaluations to build, against some 50 a sample without it).
 const TABULATE_FROM: usize = 1000;
 
+/// Least learning iterations of the exact method for a drive without kd: its inverse has no
+/// low-pass of its own (its gain near the Nyquist frequency is some 240 times the loop's on the
+/// paper's machines), so Q alone keeps the update smooth and it converges more slowly.
+const PI_ITERATIONS: usize = 30;
+/// Samples of the windows fitted at the take-off and the stop of a drive without kd.
+const PI_WINDOW: usize = 40;
+
 /// Tuning of the reshaper; the defaults are the product's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Options {
@@ -101,7 +108,10 @@ impl Default for Options {
 /// magnitudes, (B + rg ka kt kd) / J, within 0.1 per sub-step (RK4 error far below 1e-9 of
 /// the motion), at least 2, at most the twin's [`crate::servo::DEFAULT_SUBSTEPS`].
 pub fn auto_substeps(m: &AxisModel, dt: f64) -> usize {
-    let rate = (m.B + m.rg * m.ka * m.kt * m.kd) / m.J;
+    // The damping's rate, or the loop's natural frequency where it is larger (a drive with
+    // little or no kd).
+    let k = m.rg * m.ka * m.kt;
+    let rate = ((m.B + k * m.kd) / m.J).max((k * m.kp / m.J).sqrt());
     ((dt * rate / 0.1).ceil() as usize).clamp(2, crate::servo::DEFAULT_SUBSTEPS)
 }
 
@@ -141,20 +151,26 @@ impl Prediction {
     }
 }
 
-/// Whether the reshaper can invert an axis's loop: both methods integrate the PID law
-/// kd e' + kp e + ki ∫e = u for e, which needs kd > 0. A PI drive (kd = 0) is not inverted: the
-/// learning iteration's linear inverse then has no low-pass (e = (u - ki ∫e) / kp), its gain
-/// near the Nyquist frequency is some 240 times the loop's on the paper's machines, and the
-/// iteration diverges (measured: 18 mm on the butterfly). `Err` says why, for a diagnostic.
-pub fn invertible(m: &AxisModel) -> Result<(), String> {
-    if m.kd > 0.0 && m.kp > 0.0 && m.J > 0.0 {
-        return Ok(());
+/// Whether the reshaper can invert an axis's loop with `method`. The exact method integrates
+/// the PID law kd e' + kp e + ki ∫e = u for e; without kd (a PI or P drive) the law is
+/// algebraic in e, e = (u - ki ∫e) / kp, and ∫e follows a first-order ODE, so it needs
+/// kp > 0 and ki >= 0. The paper's method integrates kd e'' + kp e' + ki e = u' (eq. 13), which
+/// needs kd > 0. `Err` says why, for a diagnostic.
+pub fn invertible(m: &AxisModel, method: Method) -> Result<(), String> {
+    let pid = m.kp > 0.0 && m.ki >= 0.0 && m.kd >= 0.0 && m.J > 0.0;
+    match method {
+        Method::Exact if pid => Ok(()),
+        Method::Paper if pid && m.kd > 0.0 => Ok(()),
+        Method::Paper if pid => Err(format!(
+            "the paper's method integrates kd e'' + kp e' + ki e = u', which needs kd > 0; this drive has \
+             kp {}, ki {}, kd {} (the exact method, the default, reshapes it)",
+            m.kp, m.ki, m.kd
+        )),
+        _ => Err(format!(
+            "the reshaper inverts position loops with kp > 0, ki >= 0 and kd >= 0; this one has kp {}, ki {}, kd {}",
+            m.kp, m.ki, m.kd
+        )),
     }
-    Err(format!(
-        "the reshaper inverts PID position loops with kd > 0; this one has kp {}, ki {}, kd {} \
-         (a PI drive is not reshaped yet)",
-        m.kp, m.ki, m.kd
-    ))
 }
 
 /// Reshapes one axis: from the desired samples `x` (at rest at both ends, period `dt`), the
@@ -184,8 +200,8 @@ pub fn reshape_axis_from(
     let f = drive.friction;
     let n = x.len();
     let still = x.windows(2).all(|w| w[0] == w[1]);
-    // The PID law needs kd > 0 (relative degree one): `post` refuses the others (`invertible`).
-    if n < 2 || still || invertible(m).is_err() || dt <= 0.0 {
+    // `post` refuses the loops the method cannot invert (`invertible`).
+    if n < 2 || still || invertible(m, method).is_err() || dt <= 0.0 {
         let end = hold(start, x.last().copied().unwrap_or(start.x), n.saturating_sub(1) as f64 * dt);
         return Reshaped { cmd: x.to_vec(), end, ..Default::default() };
     }
@@ -247,6 +263,7 @@ fn shape<F: Friction + ?Sized>(
     };
     // The model's state at sample `stepped_to` of the command.
     let (end_state, stepped_to);
+    let pd = m.kd > 0.0;
     if method == Method::Exact {
         // The exact method lands the axis at rest on the first sample at the end point, then
         // the tail brings the command back. `finish` does both on a refined command and runs
@@ -255,11 +272,25 @@ fn shape<F: Friction + ?Sized>(
         // it: the alternating mode of the Test 2 machine).
         let m_end = stop - 1;
         let finish = |mut cmd: Vec<f64>, mut states: Vec<AxisState>| {
-            exact::land(xd, &mut cmd, &model, &mut states, m_end);
-            cmd.truncate(m_end + 1);
-            let landed = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
-            with_tail(&mut cmd, landed);
-            let from = m_end.saturating_sub(exact::LANDING + 1);
+            let from;
+            if pd {
+                exact::land(xd, &mut cmd, &model, &mut states, m_end);
+                cmd.truncate(m_end + 1);
+                let landed = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
+                with_tail(&mut cmd, landed);
+                from = m_end.saturating_sub(exact::LANDING + 1);
+            } else {
+                // A drive without kd is of relative degree two: one period of command moves the
+                // axis by dt^2 terms, so two samples cannot stop it (that solve asks for metres).
+                // The stop is fitted over a window instead: the last samples of the motion and
+                // a tail that then holds the end point, judged while it holds.
+                let a = (m_end + 1).saturating_sub(PI_WINDOW).max(1);
+                from = a - 1;
+                cmd.truncate(m_end + 1);
+                cmd.resize(m_end + 1 + 2 * PI_WINDOW, x_end);
+                let until = cmd.len();
+                exact::window_fit(xd, x_end, &mut cmd, &model, states[from], a, m_end + 1 + PI_WINDOW, until);
+            }
             let mut s = states[from];
             let mut worst = 0.0f64;
             for k in from + 1..cmd.len() {
@@ -268,9 +299,19 @@ fn shape<F: Friction + ?Sized>(
             }
             (cmd, s, worst)
         };
-        let (r, states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, opts.max_iterations);
+        let iterations = if pd { opts.max_iterations } else { opts.max_iterations.max(PI_ITERATIONS) };
+        let (r, mut states) = exact::refine(xd, &mut cmd, &model, opts.tolerance_mm, iterations);
         refinement = r;
-        let repaired = (refinement.residual_mm > REPAIR_FROM_MM).then(|| {
+        if !pd && m_end > 2 * PI_WINDOW {
+            // A drive without kd cannot step its torque (no kd e' term), so where the plan asks
+            // for a jump (a take-off, a reversal, a stop inside the section) the filtered learning
+            // update leaves an error; those stretches are fitted over windows (see `finish`).
+            exact::fit_stretches(xd, x_end, &mut cmd, &model, &mut states, REPAIR_FROM_MM, m_end + 1 - PI_WINDOW);
+            refinement.residual_mm = (0..=m_end).map(|k| (xd[k] - states[k].x).abs()).fold(0.0, f64::max);
+        }
+        // One step ahead is unstable for a drive without kd (the sampling zero of relative
+        // degree two lies outside the unit circle).
+        let repaired = (pd && refinement.residual_mm > REPAIR_FROM_MM).then(|| {
             let (mut c, mut st) = (cmd.clone(), states.clone());
             let left = exact::repair(xd, &mut c, &model, &mut st, REPAIR_FROM_MM, m_end);
             (c, st, left)

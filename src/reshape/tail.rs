@@ -47,8 +47,11 @@ pub(crate) fn settle(
         let b0 = m.kd / dt;
         let a1 = m.ki * (ie + 0.5 * dt * e) - m.kd * e / dt;
         let b1 = m.kp + 0.5 * m.ki * dt + m.kd / dt;
-        let lo = ((-u_hold - a0) / b0).max((-u_hold - a1) / b1);
-        let hi = ((u_hold - a0) / b0).min((u_hold - a1) / b1);
+        // Without kd, u at the period's start does not depend on y.
+        let (lo0, hi0) =
+            if b0 > 0.0 { ((-u_hold - a0) / b0, (u_hold - a0) / b0) } else { (f64::NEG_INFINITY, f64::INFINITY) };
+        let lo = lo0.max((-u_hold - a1) / b1);
+        let hi = hi0.min((u_hold - a1) / b1);
         // While the integral alone would leave the band, unwind it as fast as the band allows;
         // then take the error nearest zero.
         let y = if lo > hi {
@@ -76,6 +79,20 @@ pub(crate) fn settle(
 fn settle_free(m: &AxisModel, dt: f64, start: EndState, tol_mm: f64, max_samples: usize) -> Vec<f64> {
     let mut out = Vec::new();
     let (mut e, mut ie) = (start.e, start.ie);
+    if m.kd == 0.0 {
+        // A PI drive: kp e + ki ie = 0, so ie decays as exp(-ki t / kp) and e = -ki ie / kp.
+        let decay = (-m.ki * dt / m.kp).exp();
+        while out.len() < max_samples {
+            ie *= decay;
+            e = -m.ki * ie / m.kp;
+            if e.abs() < tol_mm {
+                break;
+            }
+            out.push(e);
+        }
+        out.push(0.0);
+        return out;
+    }
     let f = |e: f64, ie: f64| ((-m.kp * e - m.ki * ie) / m.kd, e);
     let h = dt / 4.0;
     while out.len() < max_samples {
