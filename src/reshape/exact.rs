@@ -368,25 +368,32 @@ pub(crate) fn repair<F: Friction + ?Sized>(
     }
     let step = |s: &AxisState, x0: f64, x1: f64| model.advance(s, x0, x1);
     // The largest residual from sample `a` to `until` (exclusive) of the command `c`, whose
-    // first value is sample a - 1's, run from state `s`.
-    let run_from = |c: &[f64], s: AxisState, a: usize, until: usize, out: &mut Vec<AxisState>| {
+    // first value is sample a - 1's, run from state `s`; the run stops where it reaches
+    // `bound` (the command is then not kept, whatever follows).
+    let run_from = |c: &[f64], s: AxisState, a: usize, until: usize, bound: f64, out: &mut Vec<AxisState>| {
         out.clear();
         let mut s = s;
         let mut worst = 0.0f64;
         for (w, xk) in c.windows(2).zip(&x[a..until]) {
             s = step(&s, w[0], w[1]);
             worst = worst.max((xk - s.x).abs());
+            if worst >= bound {
+                break;
+            }
             out.push(s);
         }
         worst
     };
     let mut next = stretches.into_iter().peekable();
     let mut solved = Vec::new();
-    let mut plain = Vec::new();
+    // Until a stretch is replaced, `states` are the model's for `cmd` as they came.
+    let mut changed = false;
     let mut k = 1;
     while k <= last {
         let Some(&(a, b)) = next.peek().filter(|&&(a, _)| a == k) else {
-            states[k] = step(&states[k - 1], cmd[k - 1], cmd[k]);
+            if changed {
+                states[k] = step(&states[k - 1], cmd[k - 1], cmd[k]);
+            }
             k += 1;
             continue;
         };
@@ -396,7 +403,14 @@ pub(crate) fn repair<F: Friction + ?Sized>(
         let following = next.peek().map_or(last + 1, |&(a, _)| a);
         let horizon = following.min(b + REPAIR_HORIZON).max(b).min(last + 1);
         let s0 = states[a - 1];
-        let before = run_from(&cmd[a - 1..horizon], s0, a, horizon, &mut plain);
+        // The old command's residual: `states` hold its run from `s0` up to `horizon` (stepped
+        // above, or as they came), the same steps `run_from` would take.
+        if changed {
+            for j in a..horizon {
+                states[j] = step(&states[j - 1], cmd[j - 1], cmd[j]);
+            }
+        }
+        let before = (a..horizon).map(|j| (x[j] - states[j].x).abs()).fold(0.0, f64::max);
         let mut trial = cmd[a - 1..horizon].to_vec();
         let mut s = s0;
         for (i, xj) in (1..).zip(&x[a..b]) {
@@ -407,19 +421,19 @@ pub(crate) fn repair<F: Friction + ?Sized>(
             }
             s = step(&s, trial[i - 1], trial[i]);
         }
-        let after = run_from(&trial, s0, a, horizon, &mut solved);
-        let keep = if after < before {
+        let after = run_from(&trial, s0, a, horizon, before, &mut solved);
+        if after < before {
             cmd[a - 1..horizon].copy_from_slice(&trial);
-            &solved
-        } else {
-            &plain
-        };
-        states[a..horizon].copy_from_slice(keep);
+            states[a..horizon].copy_from_slice(&solved);
+            changed = true;
+        }
         k = horizon;
     }
     // The samples after the repaired part run on from the new states.
-    for k in last + 1..states.len().min(cmd.len()) {
-        states[k] = step(&states[k - 1], cmd[k - 1], cmd[k]);
+    if changed {
+        for k in last + 1..states.len().min(cmd.len()) {
+            states[k] = step(&states[k - 1], cmd[k - 1], cmd[k]);
+        }
     }
     (1..=last).map(|k| (x[k] - states[k].x).abs()).fold(0.0, f64::max)
 }
