@@ -249,6 +249,8 @@ pub fn post_with(
                     let s = emit::dwell(&mut text, periods as f64 * limits.period_s);
                     dwells.push(s);
                 }
+                // The controller's rapid moves the axes on its own: their standstills start again.
+                safety.stand(if let Event::Dwell { s } = event { Some(*s) } else { None });
                 continue;
             }
             Item::Section(s) => s,

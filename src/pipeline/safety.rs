@@ -31,6 +31,11 @@ pub struct SafetyState {
     acc_peak: [f64; AXES],
     /// Inverse-time (G93) blocks beyond an axis's velocity or acceleration limit.
     timed_warned: [bool; AXES],
+    /// How long each axis has stood since it last moved, s (`None`: not known, after a state the
+    /// post cannot know), and whether a take-off after a standstill longer than the training
+    /// log's has been warned of.
+    standing_s: [Option<f64>; AXES],
+    standstill_warned: [bool; AXES],
 }
 
 impl SafetyState {
@@ -50,6 +55,20 @@ impl SafetyState {
             vel_peak: [0.0; AXES],
             acc_peak: [0.0; AXES],
             timed_warned: [false; AXES],
+            standing_s: [None; AXES],
+            standstill_warned: [false; AXES],
+        }
+    }
+
+    /// Time passing between sections (a dwell, the controller's settling) with every axis
+    /// standing; `None`: what the machine did is not known (a tool change, a pause, the
+    /// controller's own moves), and the standstills start again.
+    pub fn stand(&mut self, s: Option<f64>) {
+        for t in &mut self.standing_s {
+            *t = match (s, *t) {
+                (Some(s), Some(t)) => Some(t + s),
+                _ => None,
+            };
         }
     }
 }
@@ -99,6 +118,70 @@ impl Default for SafetyState {
 /// of the trained friction and where G93 blocks ask for more than the axis's limits. Each
 /// diagnostic names the block (the span of the move) where it happens. The reshaped command's
 /// peaks are kept in `seen` ([`SafetyState::beyond_limits`]) for the job's summary.
+/// The standstills of axis `a` in a section whose desired samples are `xd` (the command
+/// `samples` long), the first one continuing the standstill the section began with: a warning,
+/// once per job and axis, at the first take-off after one longer than any in the log the
+/// friction was trained on; then the standstill after the axis's last motion, carried on.
+fn check_standstill(
+    a: usize,
+    ax: &crate::machine::AxisProfile,
+    xd: &[f64],
+    samples: usize,
+    dt: f64,
+    seen: &mut SafetyState,
+    block: &dyn Fn(usize) -> crate::diag::Span,
+) -> Option<Diagnostic> {
+    let trained = ax.friction.as_ref().and_then(|f| f.standstill_max_s);
+    // Each take-off (the first sample of a motion after a standstill) with the standstill
+    // before it, s; `None` where it began before what the post knows.
+    let mut found = None;
+    let mut stood = seen.standing_s[a];
+    let mut still_from = 0usize;
+    let mut moving = false;
+    for (k, w) in xd.windows(2).enumerate() {
+        let moves = w[1] != w[0];
+        if moves && !moving {
+            let t = stood.map(|t| t + (k - still_from) as f64 * dt);
+            if let (Some(t), Some(limit)) = (t, trained)
+                && found.is_none()
+                && t > limit.max(STANDSTILL_FLOOR_S)
+            {
+                found = Some((k + 1, t, limit));
+            }
+            stood = Some(0.0);
+        }
+        if !moves && moving {
+            still_from = k;
+        }
+        moving = moves;
+    }
+    seen.standing_s[a] = if moving {
+        Some(0.0)
+    } else {
+        stood.map(|t| t + (samples.saturating_sub(1).saturating_sub(still_from)) as f64 * dt)
+    };
+    let (k, t, limit) = found.filter(|_| !seen.standstill_warned[a])?;
+    seen.standstill_warned[a] = true;
+    Some(
+        Diagnostic::warning(
+            block(k),
+            format!(
+                "axis {} moves here after standing {t:.1} s, longer than any standstill in the log its \
+                 friction was trained on ({limit:.1} s): how the drive holds and breaks away after so long \
+                 was not measured",
+                AXIS_NAMES[a]
+            ),
+        )
+        .with_hint(
+            "record the machine's log with standstills as long as the job's (a G4 between moves of the excitation \
+             program) and train again",
+        ),
+    )
+}
+
+/// Standstills up to this long are not warned of, whatever the log had, s.
+const STANDSTILL_FLOOR_S: f64 = 1.0;
+
 pub fn check_section(
     section: &Section,
     trajectory: &Trajectory,
@@ -117,6 +200,9 @@ pub fn check_section(
         let x: Vec<f64> = command.iter().map(|p| p[a]).collect();
         if let Some(travel) = ax.travel_mm {
             diags.extend(check_travel(name, &x, &trajectory.axis(a), travel, &block));
+        }
+        if seen.uses_friction {
+            diags.extend(check_standstill(a, ax, &trajectory.axis(a), command.len(), dt, seen, &block));
         }
         if !moved[a] && x.windows(2).all(|w| w[0] == w[1]) {
             continue;
@@ -362,6 +448,32 @@ mod tests {
         check(&[0.0, 1.0, 17.0], 100, |_| 0.0, fast, &mut SafetyState::default(), &[warn]);
         // Not when the friction is not used (`--no-reshape`, `--friction none`).
         check(&[0.0, 1.0, 17.0], 100, |_| 0.0, fast, &mut SafetyState::new(false), &[]);
+    }
+
+    #[test]
+    fn a_take_off_after_a_standstill_longer_than_the_logs_warns_once() {
+        let trained =
+            |p: &mut Profile| p.axes[0].as_mut().unwrap().friction.as_mut().unwrap().standstill_max_s = Some(1.5);
+        // The first standstill of a job began before the post knew the axis: not counted.
+        let mut seen = SafetyState::default();
+        check(&[1.0, 1.0, 2.0], 2000, |_| 0.0, trained, &mut seen, &[]);
+        // 2 s standing inside a section (the zero-length move, block 1), then a take-off in
+        // block 2 (bytes 20..29).
+        let warn = "warning@20: axis X moves here after standing 2.0 s, longer than any standstill in the log its \
+                    friction was trained on (1.5 s)";
+        check(&[0.0, 1.0, 1.0, 2.0], 2000, |_| 0.0, trained, &mut seen, &[warn]);
+        check(&[0.0, 1.0, 1.0, 2.0], 2000, |_| 0.0, trained, &mut seen, &[]);
+        // Carried over sections and dwells: 1 s after the last motion, a dwell of 1 s.
+        let mut seen = SafetyState::default();
+        check(&[0.0, 1.0, 1.0], 1000, |_| 0.0, trained, &mut seen, &[]);
+        seen.stand(Some(1.0));
+        check(&[1.0, 2.0], 1000, |_| 0.0, trained, &mut seen, &["warning@0: axis X moves here after standing 2.0 s"]);
+        // Not after a state the post cannot know, nor where the log said nothing.
+        let mut seen = SafetyState::default();
+        check(&[0.0, 1.0, 1.0], 1000, |_| 0.0, trained, &mut seen, &[]);
+        seen.stand(None);
+        check(&[1.0, 1.0, 1.0, 2.0], 1000, |_| 0.0, trained, &mut seen, &[]);
+        check(&[0.0, 1.0, 1.0, 1.0, 2.0], 1000, |_| 0.0, |_| {}, &mut SafetyState::default(), &[]);
     }
 
     #[test]

@@ -225,7 +225,8 @@ fn train_axis(
     }
     let u: Vec<f64> = (0..a.u.len()).map(|k| a.u[k] - kick * kd_kick(k) / (model.ka * model.kt)).collect();
     let (omega, torque) = data::friction_samples(&model, &u, &d.derivatives, keep);
-    let snn = snn::train(&omega, &torque, &options.snn).map_err(axis_err)?;
+    let mut snn = snn::train(&omega, &torque, &options.snn).map_err(axis_err)?;
+    snn.standstill_max_s = Some(longest_standstill_s(&a.pos, period_s));
     let single = (options.compare || options.plot)
         .then(|| Bpnn::train(&omega, &torque, 2 * options.snn.hidden, options.snn.training, options.snn.seed));
     let (rms_nm, max_err_nm) = snn::fit_error(|o| crate::servo::Friction::torque(&snn, o), &omega, &torque);
@@ -250,6 +251,21 @@ fn train_axis(
         omega,
         torque,
     })
+}
+
+/// The longest run of samples at which the logged position `pos` stands (equal readings)
+/// before it moves again, s, to the millisecond.
+fn longest_standstill_s(pos: &[f64], period_s: f64) -> f64 {
+    let (mut longest, mut run) = (0usize, 0usize);
+    for w in pos.windows(2) {
+        if w[1] == w[0] {
+            run += 1;
+        } else {
+            longest = longest.max(run);
+            run = 0;
+        }
+    }
+    (longest as f64 * period_s * 1000.0).round() / 1000.0
 }
 
 fn round_sig(x: f64, digits: i32) -> f64 {

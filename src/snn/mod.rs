@@ -41,6 +41,10 @@ pub use bpnn::{Bpnn, Training};
 pub struct Snn {
     /// Jump points of the friction curve, rad/s, ascending.
     pub jumps: Vec<f64>,
+    /// The longest standstill in the training log after which the axis moved again, s
+    /// (written by `train`; `post` warns where a job stands longer before a take-off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standstill_max_s: Option<f64>,
     /// One piece per interval between jumps, in ascending order of speed.
     pub pieces: Vec<Piece>,
     #[serde(skip)]
@@ -67,13 +71,25 @@ pub struct Piece {
 #[serde(deny_unknown_fields)]
 struct RawSnn {
     jumps: Vec<f64>,
+    #[serde(default)]
+    standstill_max_s: Option<f64>,
     pieces: Vec<Piece>,
 }
 
 impl TryFrom<RawSnn> for Snn {
     type Error = String;
     fn try_from(raw: RawSnn) -> Result<Snn, String> {
-        let snn = Snn { jumps: raw.jumps, pieces: raw.pieces, clamps: ClampCounter::default() };
+        if let Some(s) = raw.standstill_max_s
+            && !(s >= 0.0 && s.is_finite())
+        {
+            return Err(format!("friction: standstill_max_s must be a number of seconds >= 0, found {s}"));
+        }
+        let snn = Snn {
+            jumps: raw.jumps,
+            standstill_max_s: raw.standstill_max_s,
+            pieces: raw.pieces,
+            clamps: ClampCounter::default(),
+        };
         snn.check()?;
         Ok(snn)
     }
@@ -110,7 +126,7 @@ impl PartialEq for ClampCounter {
 impl Snn {
     /// Builds an SNN from its pieces; checks the same rules as loading from a profile.
     pub fn new(jumps: Vec<f64>, pieces: Vec<Piece>) -> Result<Snn, String> {
-        Snn::try_from(RawSnn { jumps, pieces })
+        Snn::try_from(RawSnn { jumps, standstill_max_s: None, pieces })
     }
 
     fn check(&self) -> Result<(), String> {
@@ -273,7 +289,12 @@ pub fn fit_error(f: impl Fn(f64) -> f64, omega: &[f64], torque: &[f64]) -> (f64,
 pub fn train(omega: &[f64], torque: &[f64], config: &SnnConfig) -> Result<Snn, String> {
     let n_pieces = config.jumps.len() + 1;
     let mut split: Vec<(Vec<f64>, Vec<f64>)> = vec![(Vec::new(), Vec::new()); n_pieces];
-    let shell = Snn { jumps: config.jumps.clone(), pieces: Vec::new(), clamps: ClampCounter::default() };
+    let shell = Snn {
+        jumps: config.jumps.clone(),
+        standstill_max_s: None,
+        pieces: Vec::new(),
+        clamps: ClampCounter::default(),
+    };
     for (&o, &t) in omega.iter().zip(torque) {
         if config.jumps.contains(&o) {
             continue;
