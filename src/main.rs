@@ -65,6 +65,10 @@ enum Command {
         machine: PathBuf,
         #[arg(long, value_name = "LOG.csv")]
         log: PathBuf,
+        /// What the log is: SPEC.md's CSV, or halsampler's capture of the LinuxCNC recipe
+        /// (`linuxcnc-config --drives pid`: NAME-log.hal).
+        #[arg(long, value_enum, default_value_t = LogFormat::Csv)]
+        log_format: LogFormat,
         /// Write the trained profile here (default: M.toml itself).
         #[arg(short = 'o', long = "output")]
         output: Option<PathBuf>,
@@ -92,6 +96,11 @@ enum Command {
         machine: PathBuf,
         #[arg(short = 'o', long = "output", value_name = "DIR")]
         output: PathBuf,
+        /// `simulated`: the drive command looped back as the position; `pid`: LinuxCNC's pid
+        /// with the profile's gains drives each joint (its output the drive's torque or current
+        /// command, u in V), with the sensor-log recipe NAME-log.hal.
+        #[arg(long, value_enum, default_value_t = DrivesArg::Simulated)]
+        drives: DrivesArg,
     },
     /// Parse and interpret only; print every diagnostic.
     Check {
@@ -180,6 +189,30 @@ impl From<DialectArg> for gcode_reshape::interp::Dialect {
     }
 }
 
+/// `train --log-format`.
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum LogFormat {
+    /// SPEC.md's sensor log: `t,x_cmd,x_pos,x_u,...`.
+    Csv,
+    /// halsampler's rows of the LinuxCNC recipe NAME-log.hal (with or without -t).
+    Halsampler,
+}
+
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum DrivesArg {
+    Simulated,
+    Pid,
+}
+
+impl From<DrivesArg> for gcode_reshape::linuxcnc::Drives {
+    fn from(d: DrivesArg) -> Self {
+        match d {
+            DrivesArg::Simulated => Self::Simulated,
+            DrivesArg::Pid => Self::Pid,
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -188,11 +221,11 @@ fn main() -> ExitCode {
         Command::Simulate { input, machine, reshape, log, plot, shape } => {
             cli::simulate::run(&input, &machine, &shape, reshape, log.as_deref(), plot.as_deref())
         }
-        Command::Train { machine, log, output, identify_dynamics, plot } => {
-            cli::train::run(&machine, &log, output.as_deref(), identify_dynamics, plot.as_deref())
+        Command::Train { machine, log, log_format, output, identify_dynamics, plot } => {
+            cli::train::run(&machine, &log, log_format, output.as_deref(), identify_dynamics, plot.as_deref())
         }
         Command::Linuxcnc { input, post, output } => cli::linuxcnc::job(&input, &post, &output),
-        Command::LinuxcncConfig { machine, output } => cli::linuxcnc::config(&machine, &output),
+        Command::LinuxcncConfig { machine, output, drives } => cli::linuxcnc::config(&machine, &output, drives.into()),
         Command::Check { inputs, block_delete, machine, dialect } => {
             cli::check::run(&inputs, block_delete, machine.as_deref(), dialect)
         }

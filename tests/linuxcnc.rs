@@ -19,16 +19,8 @@ use gcode_reshape::{AXES, AXIS_NAMES};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// LinuxCNC's tools that the harness needs, or why they are not there.
-fn linuxcnc_missing() -> Option<String> {
-    for tool in ["linuxcnc", "halcmd", "halstreamer", "halsampler"] {
-        let found = Command::new("sh").args(["-c", &format!("command -v {tool}")]).output();
-        if !found.is_ok_and(|o| o.status.success()) {
-            return Some(format!("{tool} is not installed"));
-        }
-    }
-    None
-}
+#[path = "linuxcnc/present.rs"]
+mod present;
 
 /// One row of a capture, as written.
 struct Row {
@@ -42,12 +34,7 @@ fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
 
 /// `play`, with `GR_PLAY_EVENT` when given: the rows and play's stderr.
 fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Option<(Vec<Row>, String)> {
-    if let Some(why) = linuxcnc_missing() {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "CI=true but LinuxCNC is missing ({why}): .ci/run installs linuxcnc-uspace"
-        );
-        eprintln!("note: LinuxCNC not played ({why}); install linuxcnc-uspace to run this test");
+    if !present::linuxcnc_here() {
         return None;
     }
     let csv = std::env::temp_dir().join(format!("gr-linuxcnc-{}-{name}.csv", std::process::id()));

@@ -78,3 +78,46 @@ fn the_configuration_of_a_profile() {
     let ini = std::fs::read_to_string(dir.join("paper-test2.ini")).unwrap();
     assert!(ini.contains("\nSERVO_PERIOD = 1000000\n") && ini.contains("\nHALFILE = paper-test2.hal\n"));
 }
+
+#[test]
+fn pid_configuration_and_its_capture_for_train() {
+    let dir = scratch("pid");
+    let out = run(&[
+        "linuxcnc-config",
+        "--machine",
+        "machines/paper-test1.toml",
+        "--drives",
+        "pid",
+        "-o",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(names(&dir).contains(&"paper-test1-log.hal".to_string()));
+    // A capture is read only with --log-format halsampler; its errors are located.
+    let capture = dir.join("capture.txt");
+    std::fs::write(&capture, "0 1 1 0 0 0 0 0 0 0\n2 1 1 0 0 0 0 0 0 0\n").unwrap();
+    let profile = dir.join("out.toml");
+    let train = |format: &str| {
+        run(&[
+            "train",
+            "--machine",
+            "machines/paper-test1.toml",
+            "--log",
+            capture.to_str().unwrap(),
+            "--log-format",
+            format,
+            "-o",
+            profile.to_str().unwrap(),
+        ])
+    };
+    let out = train("halsampler");
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{said}");
+    assert!(said.contains("capture.txt:2:1: error: sample 2 follows sample 0: rows are missing"), "{said}");
+    let out = train("csv");
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{said}");
+    assert!(said.contains("capture.txt:1:1: error: unknown column"), "{said}");
+    assert!(said.contains("= hint: this looks like halsampler's capture of the LinuxCNC recipe"), "{said}");
+    assert!(!profile.exists());
+}

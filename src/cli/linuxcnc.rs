@@ -1,6 +1,6 @@
 //! `gcode-reshape linuxcnc IN --machine M -o JOB.ngc [post's options]`: the job for LinuxCNC,
 //! the program and its streams beside it, all or nothing; `gcode-reshape linuxcnc-config
-//! --machine M -o DIR`: the LinuxCNC configuration of the profile.
+//! --machine M -o DIR [--drives pid]`: the LinuxCNC configuration of the profile.
 
 use std::path::{Path, PathBuf};
 
@@ -53,9 +53,9 @@ pub fn job(input: &Path, args: &PostArgs, output: &Path) -> CmdResult {
     Ok(())
 }
 
-pub fn config(machine: &Path, dir: &Path) -> CmdResult {
+pub fn config(machine: &Path, dir: &Path, drives: linuxcnc::Drives) -> CmdResult {
     let (_, profile) = load_profile(machine)?;
-    let files = linuxcnc::config(&profile).map_err(|e| file_error(machine, e))?;
+    let files = linuxcnc::config_with(&profile, drives).map_err(|e| file_error(machine, e))?;
     std::fs::create_dir_all(dir).map_err(|e| file_error(dir, format!("cannot create the folder: {e}")))?;
     let paths: Vec<PathBuf> = files.iter().map(|f| dir.join(&f.name)).collect();
     let contents: Vec<(&Path, &[u8])> =

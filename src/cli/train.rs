@@ -3,21 +3,30 @@
 
 use std::path::Path;
 
+use gcode_reshape::diag::Diagnostic;
+use gcode_reshape::linuxcnc::capture;
 use gcode_reshape::pipeline::train::{self, TrainError, TrainOptions};
 use gcode_reshape::servo::log;
+
+use crate::LogFormat;
 
 use super::{CmdResult, Failed, file_error, load_profile, print_diags, read_text, write_atomic};
 
 pub fn run(
     machine: &Path,
     log_path: &Path,
+    format: LogFormat,
     output: Option<&Path>,
     identify_dynamics: bool,
     plot: Option<&Path>,
 ) -> CmdResult {
     let (src, profile) = load_profile(machine)?;
     let log_src = read_text(log_path)?;
-    let sensor_log = log::parse(&log_src).map_err(|diags| {
+    let parsed = match format {
+        LogFormat::Csv => log::parse(&log_src).map_err(|diags| with_capture_hint(&log_src, diags)),
+        LogFormat::Halsampler => capture::sensor_log(&log_src, &profile),
+    };
+    let sensor_log = parsed.map_err(|diags| {
         print_diags(log_path, &log_src, &diags);
         Failed
     })?;
@@ -75,4 +84,19 @@ pub fn run(
         write_atomic(p, svg.as_bytes())?;
     }
     write_atomic(output.unwrap_or(machine), out.text.as_bytes())
+}
+
+/// A CSV log whose first line is all numbers is likely a halsampler capture: say so on its
+/// first diagnostic.
+fn with_capture_hint(src: &str, mut diags: Vec<Diagnostic>) -> Vec<Diagnostic> {
+    let first = src.lines().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    let numbers = !first.contains(',') && first.split_whitespace().all(|f| f.parse::<f64>().is_ok());
+    if numbers && !first.trim().is_empty() && !diags.is_empty() {
+        let d = diags.remove(0);
+        diags.insert(
+            0,
+            d.with_hint("this looks like halsampler's capture of the LinuxCNC recipe: add --log-format halsampler"),
+        );
+    }
+    diags
 }

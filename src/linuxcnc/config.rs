@@ -1,16 +1,22 @@
 //! The LinuxCNC 2.9 configuration of a profile: INI, HAL and the stream M-codes, filled in from
 //! the templates under machines/linuxcnc/ (servo period = `period_ms`, one joint per axis with
-//! its limits and following-error bounds).
+//! its limits and following-error bounds). The joints are simulated (the command looped back)
+//! or, with `Drives::Pid`, driven by LinuxCNC's `pid` with the profile's gains, and then the
+//! sensor-log recipe `NAME-log.hal` comes with them (`capture.rs` reads what it records).
 
 use std::fmt;
 
 use crate::machine::{AxisProfile, Profile};
+use crate::servo::Friction as _;
 use crate::{AXIS_KEYS, AXIS_NAMES};
 
 const INI: &str = include_str!("../../machines/linuxcnc/machine.ini.in");
 const AXIS_INI: &str = include_str!("../../machines/linuxcnc/axis.ini.in");
 const HAL: &str = include_str!("../../machines/linuxcnc/machine.hal.in");
 const JOINT_HAL: &str = include_str!("../../machines/linuxcnc/joint.hal.in");
+const DRIVE_SIM: &str = include_str!("../../machines/linuxcnc/drive-sim.hal.in");
+const DRIVE_PID: &str = include_str!("../../machines/linuxcnc/drive-pid.hal.in");
+const LOG_HAL: &str = include_str!("../../machines/linuxcnc/log.hal.in");
 const M100: &str = include_str!("../../machines/linuxcnc/M100");
 const M101: &str = include_str!("../../machines/linuxcnc/M101");
 const STREAM_PY: &str = include_str!("../../machines/linuxcnc/gr_stream.py");
@@ -21,6 +27,27 @@ pub const STREAM_DEPTH: usize = 16384;
 const NO_TRAVEL_MM: [f64; 2] = [-100_000.0, 100_000.0];
 /// FERROR: this many servo periods of travel at the axis's top speed.
 const FERROR_PERIODS: f64 = 10.0;
+/// On pid drives, FERROR and MIN_FERROR also allow this many times the loop's own following
+/// error at the axis's limits (`pid_lag_mm`).
+const PID_LAG_MARGIN: f64 = 2.0;
+const FERROR_SIM: &str = "# Ten servo periods of travel at the axis's top speed (FERROR), a tenth of it at rest.";
+const FERROR_PID: &str =
+    "# Ten servo periods of travel at the axis's top speed (FERROR), a tenth of it at rest (MIN_FERROR),
+# each plus twice the following error of the pid loop at the axis's limits (README, LinuxCNC).";
+/// Rows the sensor log's sampler holds until halsampler takes them (16 s at 1 ms).
+pub const LOG_DEPTH: usize = 16384;
+
+/// How the configuration's joints are driven.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Drives {
+    /// The drive command looped back as the axis position (the play harness, a dry run).
+    #[default]
+    Simulated,
+    /// LinuxCNC's `pid` per joint with the profile's kp, ki, kd; its output (the profile's u,
+    /// V) is the drive's torque or current command, the encoder the feedback. The sensor-log
+    /// recipe `NAME-log.hal` comes with it.
+    Pid,
+}
 
 /// One file of a configuration: its name in the configuration's folder and its text.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,15 +90,41 @@ pub fn base_name(profile: &Profile) -> String {
     if name.is_empty() { "machine".into() } else { name }
 }
 
-/// The files of the configuration, in a fixed order: `NAME.ini`, `NAME.hal`, `NAME.tbl`,
-/// `M100`, `M101`, `gr_stream.py`.
+/// The profile's axes as LinuxCNC's joints, in joint order: (axis index, axis).
+pub fn joints(profile: &Profile) -> Vec<(usize, &AxisProfile)> {
+    profile.axes.iter().enumerate().filter_map(|(a, ax)| ax.as_ref().map(|ax| (a, ax))).collect()
+}
+
+/// The following error (mm) that the axis's PID loop needs to drive its top acceleration, its
+/// damping and its friction at top speed through kp alone: the torque J a / rg + B omega + T_f
+/// over ka kt kp. T_f is the trained friction's, else the model machine's (`plant`), else taken
+/// as large as the acceleration torque (an untrained real machine, before its first log).
+pub fn pid_lag_mm(ax: &AxisProfile) -> f64 {
+    let m = &ax.model;
+    let omega = ax.vel_max_mm_s / m.rg;
+    let accel_nm = m.J * ax.acc_max_mm_s2 / m.rg;
+    let friction_nm = match (&ax.friction, &ax.plant) {
+        (Some(snn), _) => snn.torque(omega).abs().max(snn.torque(-omega).abs()),
+        (None, Some(plant)) => plant.stribeck.torque(omega).abs(),
+        (None, None) => accel_nm,
+    };
+    (accel_nm + m.B * omega + friction_nm) / (m.ka * m.kt * m.kp)
+}
+
+/// The files of the configuration with simulated joints, in a fixed order: `NAME.ini`,
+/// `NAME.hal`, `NAME.tbl`, `M100`, `M101`, `gr_stream.py`.
 pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
+    config_with(profile, Drives::Simulated)
+}
+
+/// The files of the configuration on `drives`: those of [`config`], and with `Drives::Pid` the
+/// sensor-log recipe `NAME-log.hal` last.
+pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>, ConfigError> {
     let servo_ns = (profile.period_ms * 1e6).round();
     if !(servo_ns >= 1.0 && (profile.period_ms * 1e6 - servo_ns).abs() < 1e-6) {
         return Err(ConfigError::ServoPeriod { period_ms: profile.period_ms });
     }
-    let axes: Vec<(usize, &AxisProfile)> =
-        profile.axes.iter().enumerate().filter_map(|(a, ax)| ax.as_ref().map(|ax| (a, ax))).collect();
+    let axes = joints(profile);
     if axes.is_empty() {
         return Err(ConfigError::NoAxis);
     }
@@ -83,6 +136,15 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
     for (j, &(a, ax)) in axes.iter().enumerate() {
         let [lo, hi] = ax.travel_mm.unwrap_or(NO_TRAVEL_MM);
         let ferror = FERROR_PERIODS * ax.vel_max_mm_s * profile.period_s();
+        let (ferror, min_ferror, why) = match drives {
+            Drives::Simulated => (ferror.to_string(), (ferror / 10.0).to_string(), FERROR_SIM),
+            Drives::Pid => {
+                // To the micrometre, upwards: the loop's lag is a bound, not a figure to print.
+                let lag = PID_LAG_MARGIN * pid_lag_mm(ax);
+                let um = |mm: f64| ((mm * 1e3).ceil() / 1e3).to_string();
+                (um(ferror + lag), um(ferror / 10.0 + lag), FERROR_PID)
+            }
+        };
         axis_ini.push_str(&fill(
             AXIS_INI,
             &[
@@ -93,13 +155,35 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
                 ("MIN", lo.to_string()),
                 ("MAX", hi.to_string()),
                 ("HOME", 0f64.clamp(lo, hi).to_string()),
-                ("FERROR", ferror.to_string()),
-                ("MIN_FERROR", (ferror / 10.0).to_string()),
+                ("FERROR_WHY", why.to_string()),
+                ("FERROR", ferror),
+                ("MIN_FERROR", min_ferror),
             ],
         ));
+        let l = AXIS_KEYS[a];
+        let (drive_addf, drive) = match drives {
+            Drives::Simulated => (format!("addf gr-sim-{l}   servo-thread"), DRIVE_SIM.to_string()),
+            Drives::Pid => (
+                format!("addf gr-pid-{l}.do-pid-calcs servo-thread"),
+                fill(
+                    DRIVE_PID,
+                    &[
+                        ("KP", ax.model.kp.to_string()),
+                        ("KI", ax.model.ki.to_string()),
+                        ("KD", ax.model.kd.to_string()),
+                    ],
+                ),
+            ),
+        };
         joint_hal.push_str(&fill(
             JOINT_HAL,
-            &[("JOINT", j.to_string()), ("AXIS", AXIS_NAMES[a].to_string()), ("L", AXIS_KEYS[a].to_string())],
+            &[
+                ("DRIVE_ADDF", drive_addf),
+                ("DRIVE", drive),
+                ("JOINT", j.to_string()),
+                ("AXIS", AXIS_NAMES[a].to_string()),
+                ("L", l.to_string()),
+            ],
         ));
     }
     let letters: Vec<String> = axes.iter().map(|&(a, _)| AXIS_NAMES[a].to_string()).collect();
@@ -108,9 +192,12 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
         let names: Vec<String> = keys.iter().flat_map(|k| parts.iter().map(move |p| format!("gr-{p}-{k}"))).collect();
         names.join(",")
     };
+    let log_name = format!("{name}-log.hal");
+    let pid = drives == Drives::Pid;
     let ini = fill(
         INI,
         &[
+            ("LOG_HALFILE", if pid { format!("\nHALFILE = {log_name}") } else { String::new() }),
             ("NAME", name.clone()),
             ("VERSION", version.clone()),
             ("SERVO_NS", (servo_ns as u64).to_string()),
@@ -125,20 +212,21 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
     let hal = fill(
         HAL,
         &[
+            ("LOAD_DRIVES", if pid { format!("\nloadrt pid names={}", per_axis(&["pid"])) } else { String::new() }),
             ("NAME", name.clone()),
-            ("VERSION", version),
+            ("VERSION", version.clone()),
             ("DEPTH", STREAM_DEPTH.to_string()),
             ("CFG", format!("{}fbb", "f".repeat(axes.len()))),
             ("SPEED", axes.len().to_string()),
             ("ACTIVE", (axes.len() + 1).to_string()),
             ("FEED", (axes.len() + 2).to_string()),
-            ("MUX2", per_axis(&["drive", "gate", "sim"])),
+            ("MUX2", per_axis(if pid { &["drive", "gate"] } else { &["drive", "gate", "sim"] })),
             ("SUM2", per_axis(&["back", "fb"])),
             ("JOINTS", joint_hal),
         ],
     );
     let file = |name: String, text: &str, executable| ConfigFile { name, text: text.to_string(), executable };
-    Ok(vec![
+    let mut files = vec![
         file(format!("{name}.ini"), &ini, false),
         file(format!("{name}.hal"), &hal, false),
         // LinuxCNC needs a tool table; the job's tools are the machinist's to enter.
@@ -146,7 +234,35 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
         file("M100".into(), M100, true),
         file("M101".into(), M101, true),
         file("gr_stream.py".into(), &fill(STREAM_PY, &[("DEPTH", STREAM_DEPTH.to_string())]), false),
-    ])
+    ];
+    if pid {
+        files.push(file(log_name, &log_hal(&name, &version, &keys), false));
+    }
+    Ok(files)
+}
+
+/// The sensor-log recipe: per joint the drive command, the encoder and the pid output, in the
+/// column order that `capture::sensor_log` reads.
+fn log_hal(name: &str, version: &str, keys: &[&str]) -> String {
+    let mut pins = String::new();
+    let mut columns = vec!["the sample number (halsampler -t)".to_string()];
+    for (j, k) in keys.iter().enumerate() {
+        for (i, signal) in ["cmd", "pos", "u"].iter().enumerate() {
+            pins.push_str(&format!("net gr-{signal}-{k} => sampler.0.pin.{}\n", 3 * j + i));
+            columns.push(format!("{k}_{signal}"));
+        }
+    }
+    fill(
+        LOG_HAL,
+        &[
+            ("NAME", name.to_string()),
+            ("VERSION", version.to_string()),
+            ("DEPTH", LOG_DEPTH.to_string()),
+            ("CFG", "fff".repeat(keys.len())),
+            ("COLUMNS", columns.join(", ")),
+            ("PINS", pins.trim_end().to_string()),
+        ],
+    )
 }
 
 /// `template` with each `{{KEY}}` replaced by its value.
@@ -242,6 +358,51 @@ mod tests {
                 "net gr-motion-z   joint.1.motor-pos-cmd => gr-drive-z.in0 gr-back-z.in0",
             ],
         );
+    }
+
+    #[test]
+    fn pid_drives_with_the_profiles_gains_and_the_recipe() {
+        let mut profile = machine::load(PROFILE).unwrap();
+        profile.axes[1] = None;
+        profile.axes[2].as_mut().unwrap().model.kd = 12.5;
+        let files = config_with(&profile, Drives::Pid).unwrap();
+        for f in &files {
+            assert!(!f.text.contains("{{"), "{}: a placeholder is left: {}", f.name, f.text);
+        }
+        let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names[6], "paper-test1-log.hal");
+        let (ini, hal, log) = (&files[0].text, &files[1].text, &files[6].text);
+        check(
+            ini,
+            &["HALFILE = paper-test1.hal", "HALFILE = paper-test1-log.hal", "FERROR = 2.296", "MIN_FERROR = 0.946"],
+        );
+        check(
+            hal,
+            &[
+                "loadrt pid names=gr-pid-x,gr-pid-z",
+                "loadrt mux2 names=gr-spindle,gr-drive-x,gr-gate-x,gr-drive-z,gr-gate-z",
+                "addf gr-pid-z.do-pid-calcs servo-thread",
+                "setp gr-pid-z.Dgain 12.5",
+                "setp gr-pid-x.Pgain 1000",
+                "net gr-pos-z      => gr-pid-z.feedback gr-gate-z.in0 gr-fb-z.in0",
+                "net gr-u-x        gr-pid-x.output",
+            ],
+        );
+        assert!(!hal.contains("gr-sim"), "{hal}");
+        check(
+            log,
+            &[
+                "loadrt sampler depth=16384 cfg=ffffff",
+                "net gr-log-running halui.program.is-running => sampler.0.enable",
+                "net gr-pos-x => sampler.0.pin.1",
+                "net gr-u-z => sampler.0.pin.5",
+            ],
+        );
+        // Simulated drives: no pid, no recipe, the FERROR of ten periods.
+        let sim = config(&profile).unwrap();
+        assert_eq!(sim.len(), 6);
+        check(&sim[0].text, &["FERROR = 1.5", "MIN_FERROR = 0.15"]);
+        assert!(!sim[0].text.contains("-log.hal") && !sim[1].text.contains("pid"));
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! LinuxCNC 2.9 as the controller: its configuration made from a profile (`config`), and a job
 //! that plays each dense section as a HAL stream into the joints, sample for sample (`job`),
-//! with everything else of the program run by LinuxCNC's interpreter in order.
+//! with everything else of the program run by LinuxCNC's interpreter in order; on pid drives,
+//! the sensor log it records (`capture`).
 
+pub mod capture;
 pub mod config;
 pub mod job;
 
@@ -11,7 +13,7 @@ use crate::machine::Profile;
 use crate::pipeline::post::{Keep, PostOptions, PostOutput, post_with};
 use crate::pipeline::{Progress, front_end};
 
-pub use config::{ConfigError, ConfigFile, config};
+pub use config::{ConfigError, ConfigFile, Drives, config, config_with};
 pub use job::{Job, Stream, stream_name};
 
 /// `post` for LinuxCNC: the post's job (its sections kept) and the job made of it, written to
