@@ -5,15 +5,18 @@
 //! components (`plant_hal`: inertia, damping, viscous and Coulomb friction), records it with
 //! the recipe NAME-log.hal and halsampler, and `train --log-format halsampler` learns from
 //! that capture. The capture must hold the loop's real following error, and the trained
-//! friction and the identified J must be the HAL plant's. About four minutes: LinuxCNC runs
-//! the program's 239 s in real time.
+//! friction and the identified J must be the HAL plant's. Then a short program's job, reshaped
+//! with the trained profile and not, plays on the same plant: reshaping must cut its tracking
+//! error. About four minutes: LinuxCNC runs the excitation's 239 s in real time.
 
 use std::path::Path;
 use std::process::Command;
 
-use gcode_reshape::linuxcnc::capture;
+use gcode_reshape::linuxcnc::{capture, post_job};
 use gcode_reshape::machine::{self, AxisProfile, Profile};
+use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::servo::Friction;
+use gcode_reshape::servo::log::SensorLog;
 use gcode_reshape::{AXES, AXIS_KEYS};
 
 #[path = "linuxcnc/present.rs"]
@@ -87,6 +90,49 @@ fn plant_hal(profile: &Profile) -> String {
     hal
 }
 
+/// Runs `tests/linuxcnc/record` (with `extra` after its arguments) and reads its capture.
+fn record(program: &Path, machine: &Path, plant: &Path, capture_path: &Path, extra: &[&str]) -> SensorLog {
+    let root = Path::new(ROOT);
+    let out = Command::new(root.join("tests/linuxcnc/record"))
+        .arg(program)
+        .arg("--machine")
+        .arg(machine)
+        .arg("--plant")
+        .arg(plant)
+        .arg("-o")
+        .arg(capture_path)
+        .args(extra)
+        .env("GCODE_RESHAPE", env!("CARGO_BIN_EXE_gcode-reshape"))
+        .current_dir(root)
+        .output()
+        .expect("tests/linuxcnc/record runs");
+    assert!(out.status.success(), "record failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(capture_path).unwrap();
+    let profile = machine::load(&std::fs::read_to_string(machine).unwrap()).unwrap();
+    capture::sensor_log(&text, &profile).expect("the capture reads as a sensor log")
+}
+
+/// A cut from the homed machine's rest at X0 Y0: lines and an arc at 100 mm/s.
+const CUT: &str = "G21 G90 G17\nG0 X0 Y0\nG1 X20 Y10 F6000\nG1 X0 Y20\nG2 X0 Y0 I0 J-10\nM2\n";
+
+/// The largest |position - planned| per logged axis over the played section, the planned
+/// trajectory `lag` periods late (the section starts at the capture's last row before the
+/// command moves; the planned trajectory holds its end after it).
+fn tracking_error_mm(log: &SensorLog, planned: &[[f64; AXES]], lag: usize) -> Vec<f64> {
+    let first = &log.axes[0];
+    let moving = (0..first.cmd.len()).find(|&k| log.axes.iter().any(|a| a.cmd[k] != a.cmd[0])).expect("it moves");
+    let k0 = moving - 1 + lag;
+    log.axes
+        .iter()
+        .map(|a| {
+            let i = AXIS_KEYS.iter().position(|k| *k == a.name).unwrap();
+            (k0..a.pos.len())
+                .map(|k| (a.pos[k] - planned[(k - k0).min(planned.len() - 1)][i]).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
 #[test]
 fn excitation_recorded_on_linuxcnc_trains_the_hal_plants_friction() {
     if !present::linuxcnc_here() {
@@ -99,20 +145,7 @@ fn excitation_recorded_on_linuxcnc_trains_the_hal_plants_friction() {
     std::fs::create_dir_all(&tmp).unwrap();
     let (plant, capture_path, trained) = (tmp.join("plant.hal"), tmp.join("capture.txt"), tmp.join("trained.toml"));
     std::fs::write(&plant, plant_hal(&profile)).unwrap();
-    let out = Command::new(root.join("tests/linuxcnc/record"))
-        .args(["samples/excitation.nc", "--machine", MACHINE, "--plant"])
-        .arg(&plant)
-        .arg("-o")
-        .arg(&capture_path)
-        .env("GCODE_RESHAPE", env!("CARGO_BIN_EXE_gcode-reshape"))
-        .current_dir(root)
-        .output()
-        .expect("tests/linuxcnc/record runs");
-    assert!(out.status.success(), "record failed:\n{}", String::from_utf8_lossy(&out.stderr));
-
-    // The capture holds the loop's real following error, up to the machine's lag at its limits.
-    let text = std::fs::read_to_string(&capture_path).unwrap();
-    let log = capture::sensor_log(&text, &profile).expect("the capture reads as a sensor log");
+    let log = record(&root.join("samples/excitation.nc"), &root.join(MACHINE), &plant, &capture_path, &[]);
     assert!(log.len() as f64 * period_s > 230.0, "{} rows", log.len());
     for a in &log.axes {
         let lag = a.cmd.iter().zip(&a.pos).map(|(c, p)| (c - p).abs()).fold(0.0, f64::max);
@@ -130,8 +163,8 @@ fn excitation_recorded_on_linuxcnc_trains_the_hal_plants_friction() {
         .unwrap();
     assert!(out.status.success(), "train failed:\n{}", String::from_utf8_lossy(&out.stderr));
     eprintln!("{}", String::from_utf8_lossy(&out.stdout));
-    let trained = machine::load(&std::fs::read_to_string(&trained).unwrap()).unwrap();
-    let _ = std::fs::remove_dir_all(&tmp);
+    let trained_path = trained;
+    let trained = machine::load(&std::fs::read_to_string(&trained_path).unwrap()).unwrap();
     for (a, (ax, new)) in profile.axes.iter().zip(&trained.axes).enumerate() {
         let (Some(ax), Some(new)) = (ax, new) else { continue };
         let snn = new.friction.as_ref().expect("trained");
@@ -144,5 +177,38 @@ fn excitation_recorded_on_linuxcnc_trains_the_hal_plants_friction() {
             eprintln!("  omega {omega:>7}: T_f {got:9.2} Nm, plant {want:9.2} Nm ({:+.2}%)", 100.0 * err);
             assert!(err.abs() < 0.01, "axis {}: T_f({omega}) = {got} Nm, the plant's {want}", AXIS_KEYS[a]);
         }
+    }
+
+    // The trained profile's job of a short cut on the same plant, reshaped and not.
+    let cut = tmp.join("cut.nc");
+    std::fs::write(&cut, CUT).unwrap();
+    let options = PostOptions { no_reshape: true, ..Default::default() };
+    let (out, _) = post_job(CUT, &trained, &options, "job.ngc", &mut |_, _| {}).unwrap();
+    let planned = out.sections[0].command();
+    let runs = [("reshaped", &[][..]), ("unshaped", &["--no-reshape"][..])];
+    let errors: Vec<[Vec<f64>; 2]> = runs
+        .iter()
+        .map(|(name, post)| {
+            let extra: Vec<&str> = ["--job"].iter().chain(post.iter()).copied().collect();
+            let log = record(&cut, &trained_path, &plant, &tmp.join(format!("{name}.txt")), &extra);
+            let e = [tracking_error_mm(&log, planned, 0), tracking_error_mm(&log, planned, 1)];
+            eprintln!(
+                "{name}: tracking error x / y {:.1} / {:.1} um; against the planned trajectory one period late \
+                 {:.1} / {:.1} um",
+                e[0][0] * 1e3,
+                e[0][1] * 1e3,
+                e[1][0] * 1e3,
+                e[1][1] * 1e3
+            );
+            e
+        })
+        .collect();
+    let _ = std::fs::remove_dir_all(&tmp);
+    for a in 0..2 {
+        // The profile's loop is continuous, LinuxCNC's is sampled (its command held one period,
+        // the derivative a backward difference): the reshaped command arrives about one period
+        // late, and what is left of the error is mostly that lag.
+        assert!(errors[0][0][a] < 0.5 * errors[1][0][a], "{errors:?}");
+        assert!(errors[0][1][a] < 0.06 && errors[0][1][a] < 0.25 * errors[1][1][a], "{errors:?}");
     }
 }
