@@ -32,8 +32,9 @@ pub fn sensor_log(src: &str, profile: &Profile) -> Result<SensorLog, Vec<Diagnos
             continue;
         }
         last_line = Span::new(line_start, line_start + line.len());
-        if errors.len() > MAX_ERRORS {
-            errors.push(Diagnostic::error(last_line, "more errors in this capture"));
+        if errors.len() >= MAX_ERRORS {
+            errors
+                .push(Diagnostic::error(last_line, format!("more errors from here on (the first {MAX_ERRORS} shown)")));
             break;
         }
         let fields: Vec<(&str, Span)> = line
@@ -50,18 +51,19 @@ pub fn sensor_log(src: &str, profile: &Profile) -> Result<SensorLog, Vec<Diagnos
                 Some(false) => format!("{signals}"),
                 None => format!("{signals}, or {} with halsampler -t", signals + 1),
             };
-            errors.push(
-                Diagnostic::error(
-                    last_line,
-                    format!("row has {} fields where the capture has {expected}", fields.len()),
-                )
-                .with_hint(format!(
-                    "a capture of `{}-log.hal` holds per joint ({}) the drive command, the encoder and the pid \
-                         output",
+            let hint = if line.contains(',') {
+                "a CSV sensor log (SPEC.md) is read without `--log-format halsampler`".to_string()
+            } else {
+                format!(
+                    "a capture of `{}-log.hal` holds per joint ({}) the drive command, the encoder and the pid output",
                     crate::linuxcnc::config::base_name(profile),
                     keys.join(", ")
-                )),
-            );
+                )
+            };
+            let n = fields.len();
+            let message =
+                format!("row has {n} field{} where the capture has {expected}", if n == 1 { "" } else { "s" });
+            errors.push(Diagnostic::error(last_line, message).with_hint(hint));
             continue;
         }
         tagged = Some(has_tag);
@@ -154,6 +156,12 @@ mod tests {
         check("0 1 2 3 4 5 6\n1 1 2 x 4 5 6\n", &["2:7: `x` is not a number"]);
         check("0 1 2 3 4 5 6\n2 1 2 3 4 5 6\n", &["2:1: sample 2 follows sample 0: rows are missing"]);
         check("0 1 2 3 4 5 6\n1.5 1 2 3 4 5 6\n", &["2:1: sample number `1.5` is not a whole number"]);
-        check("t,x_cmd,x_pos,x_u\n", &["1:1: row has 1 fields where the capture has 6, or 7 with halsampler -t"]);
+        check("t,x_cmd,x_pos,x_u\n", &["1:1: row has 1 field where the capture has 6, or 7 with halsampler -t"]);
+        let csv = sensor_log("t,x_cmd,x_pos,x_u\n", &two_axes()).unwrap_err();
+        assert_eq!(csv[0].hints, ["a CSV sensor log (SPEC.md) is read without `--log-format halsampler`"]);
+        let many: String = (0..30).map(|_| "1 2\n").collect();
+        let d = sensor_log(&many, &two_axes()).unwrap_err();
+        assert_eq!(d.len(), MAX_ERRORS + 1);
+        assert_eq!(d[MAX_ERRORS].message, "more errors from here on (the first 20 shown)");
     }
 }
