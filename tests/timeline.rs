@@ -113,3 +113,25 @@ fn drives_without_kd_or_without_ki_are_reshaped() {
     println!("plunge-cut-retract on the PI drive: unshaped {unshaped:.3} um, reshaped {reshaped:.3} um");
     assert!(reshaped * 10.0 <= unshaped, "{reshaped} against {unshaped} um");
 }
+
+#[test]
+fn the_report_runs_the_same_continuous_twin_as_simulate() {
+    // post --report's figures (the command as computed) against simulate --reshape (the
+    // command as written, 4 decimals): the same continuous run through rapids and dwells,
+    // the error counted over the cuts. Measured: short-cuts z 0.515 against 0.521 um.
+    let p = profile("paper-test1");
+    for name in ["short-cuts", "dwell-between", "plunge-cut-retract"] {
+        let src = sample(name);
+        let out = post_with(&src, &p, &PostOptions::default(), Keep::Report, &mut |_, _| {}).unwrap();
+        let report = out.report(&p);
+        let options = SimulateOptions { reshape: Some(PostOptions::default()), ..Default::default() };
+        let sim = simulate(&src, &p, &options, &mut |_, _| {}).unwrap();
+        for a in &report.axes {
+            let after = a.after.as_ref().unwrap().max_um;
+            let i = gcode_reshape::AXIS_KEYS.iter().position(|k| *k == a.axis).unwrap();
+            let s = sim.axes.iter().find(|e| e.axis == i).unwrap().max_um;
+            println!("{name} {}: report {after:.3} um, simulate {s:.3} um", a.axis);
+            assert!((after - s).abs() <= 0.05 + 0.1 * s, "{name} {}: {after} against {s}", a.axis);
+        }
+    }
+}

@@ -7,7 +7,7 @@
 
 use crate::diag::{Diagnostic, Span, has_errors};
 use crate::emit::{self, Dense};
-use crate::interp::{Event, Item, Section, Toolpath};
+use crate::interp::{Event, Feed, Item, Section, Toolpath};
 use crate::machine::{AxisProfile, Profile};
 use crate::plan::{self, Trajectory};
 use crate::report::{self, Report, SectionRun};
@@ -141,6 +141,8 @@ pub struct SectionOutput {
     pub command: Vec<[f64; AXES]>,
     /// Source line of each move of the section.
     pub move_lines: Vec<u32>,
+    /// The section is a cut (not a dense rapid): its tracking error counts.
+    pub cut: bool,
 }
 
 impl PostOutput {
@@ -167,7 +169,12 @@ impl SectionOutput {
     }
 
     fn run(&self) -> SectionRun<'_> {
-        SectionRun { trajectory: &self.trajectory, command: self.command(), move_lines: self.move_lines.clone() }
+        SectionRun {
+            trajectory: &self.trajectory,
+            command: self.command(),
+            move_lines: self.move_lines.clone(),
+            cut: self.cut,
+        }
     }
 }
 
@@ -251,6 +258,14 @@ pub fn post_with(
                 }
                 // The controller's rapid moves the axes on its own: their standstills start again.
                 safety.stand(if let Event::Dwell { s } = event { Some(*s) } else { None });
+                // The report's twin runs on through the event, as `simulate`'s does.
+                if let Some(b) = &mut builder {
+                    match *event {
+                        Event::Dwell { s } => b.between(None, (s / limits.period_s).round() as usize),
+                        Event::Rapid { to, .. } => b.between(Some([to.x, to.y, to.z]), periods),
+                        Event::Unknown => {}
+                    }
+                }
                 continue;
             }
             Item::Section(s) => s,
@@ -296,7 +311,8 @@ pub fn post_with(
         (next_plan, next) = (following, next + 1);
         progress(done + 0.85 * planned, total);
         let move_lines = if keep == Keep::Nothing { Vec::new() } else { s.moves.iter().map(|m| m.line).collect() };
-        let out = SectionOutput { trajectory, command, move_lines };
+        let cut = !s.moves.iter().all(|m| m.feed == Feed::Rapid);
+        let out = SectionOutput { trajectory, command, move_lines, cut };
         let dense = Dense { command: out.command(), move_end_sample: &out.trajectory.move_end_sample };
         text.reserve(40 * dense.command.len());
         // The checks and the text of the section are independent: both at once.

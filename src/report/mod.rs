@@ -22,6 +22,9 @@ pub struct SectionRun<'a> {
     pub command: &'a [[f64; AXES]],
     /// Source line of each move of the section.
     pub move_lines: Vec<u32>,
+    /// A cut, not a dense rapid: only cuts count in the tracking error (as in `simulate`); the
+    /// twin runs through both.
+    pub cut: bool,
 }
 
 /// Where a figure happens: program time (s, sections back to back) and the block's line.
@@ -158,6 +161,10 @@ pub struct Builder<'p> {
     /// Program time at the start of the next section.
     t0: f64,
     axes: [AxisFigures; AXES],
+    /// The continuous twin (SPEC.md "The whole timeline"): each axis's plant state and the
+    /// command it was last given, unshaped (before) and reshaped (after), carried from one
+    /// section to the next through the events between them; `None` until the axis first runs.
+    twin: [Option<[(servo::AxisState, f64); 2]>; AXES],
 }
 
 #[derive(Default)]
@@ -205,6 +212,46 @@ impl<'p> Builder<'p> {
                 series: Series { axis: AXIS_KEYS[a].to_string(), ..Series::default() },
                 ..AxisFigures::default()
             }),
+            twin: [None; AXES],
+        }
+    }
+
+    /// Time passing between sections with the twin running on: after the controller's rapid
+    /// to `rapid_to` where there is one (a straight line rest to rest at the axes' limits, from
+    /// the command the twin was last given), the command held for `hold_periods` (a dwell, the
+    /// post's settling dwell).
+    pub fn between(&mut self, rapid_to: Option<[f64; AXES]>, hold_periods: usize) {
+        for kind in 0..2 {
+            let points = rapid_to.map(|to| self.rapid(kind, to)).unwrap_or_default();
+            self.step_twins(kind, &points, hold_periods);
+        }
+    }
+
+    /// The controller's rapid of twin `kind` (0 unshaped, 1 reshaped) from the commands it was
+    /// last given to `to` (axes it has not run yet are there already).
+    fn rapid(&self, kind: usize, to: [f64; AXES]) -> Vec<[f64; AXES]> {
+        let from: [f64; AXES] = std::array::from_fn(|a| self.twin[a].map_or(to[a], |t| t[kind].1));
+        if from == to {
+            return Vec::new();
+        }
+        crate::pipeline::timeline::rapid_samples(from.into(), to.into(), &self.profile.limits()).unwrap_or_default()
+    }
+
+    /// Runs twin `kind` of each axis through the samples `points` (their first is where it
+    /// stands), then holds the last command for `hold_periods`.
+    fn step_twins(&mut self, kind: usize, points: &[[f64; AXES]], hold_periods: usize) {
+        let dt = self.dt;
+        for a in 0..AXES {
+            let (Some(twin), Some(ax)) = (self.twin[a].as_mut(), self.profile.axes[a].as_ref()) else { continue };
+            let Some(plant) = ax.plant.map(|p| p.stribeck) else { continue };
+            let (state, last) = &mut twin[kind];
+            for p in points.iter().skip(1) {
+                servo::step_with(&ax.model, &plant, state, *last, p[a], dt, servo::DEFAULT_SUBSTEPS);
+                *last = p[a];
+            }
+            for _ in 0..hold_periods {
+                servo::step_with(&ax.model, &plant, state, *last, *last, dt, servo::DEFAULT_SUBSTEPS);
+            }
         }
     }
 
@@ -216,8 +263,12 @@ impl<'p> Builder<'p> {
         self.reshaped |= s.command != s.trajectory.points.as_slice();
         let moved = s.trajectory.moved_axes();
         let t0 = self.t0;
+        // An axis that stands and has never run stands at rest: no error, without running it.
+        // Once it has run, its twin runs on (a standing axis's drive may still creep).
         let standing: [bool; AXES] = std::array::from_fn(|a| {
-            !moved[a] && s.command.iter().all(|p| s.trajectory.points.first().is_some_and(|q| p[a] == q[a]))
+            self.twin[a].is_none()
+                && !moved[a]
+                && s.command.iter().all(|p| s.trajectory.points.first().is_some_and(|q| p[a] == q[a]))
         });
         // The twin's runs, before and after for each axis that moves, are independent: in
         // parallel (the same numbers whatever the scheduling).
@@ -231,15 +282,41 @@ impl<'p> Builder<'p> {
                     .map(|_| (0..n).map(|k| sample(points, k)[a]).collect())
             })
             .collect();
+        // Each from the state the twin was left in (rest at the column's start the first
+        // time), after the controller's rapid to the section's start where the command stands
+        // elsewhere (the program's first rapid, a G53 or G28 move).
+        let starts = [sample(&s.trajectory.points, 0), sample(s.command, 0)];
+        for (kind, start) in starts.into_iter().enumerate() {
+            let points = self.rapid(kind, start);
+            self.step_twins(kind, &points, 0);
+        }
+        let twins = self.twin;
+        let mut ends: Vec<Option<(servo::AxisState, f64)>> = vec![None; 2 * AXES];
         let mut runs: Vec<Option<Vec<f64>>> = columns
             .par_iter()
+            .zip(ends.par_iter_mut())
             .enumerate()
-            .map(|(j, col)| {
+            .map(|(j, (col, end))| {
                 let ax = self.profile.axes[j / 2].as_ref()?;
                 let plant = ax.plant?.stribeck;
-                Some(servo::run_with(&ax.model, &plant, col.as_ref()?, dt, servo::DEFAULT_SUBSTEPS).pos)
+                let col = col.as_ref()?;
+                let first = *col.first()?;
+                let mut state = twins[j / 2].map_or(servo::AxisState::at_rest(first), |t| t[j % 2].0);
+                let mut pos = Vec::with_capacity(col.len());
+                pos.push(state.x);
+                for w in col.windows(2) {
+                    servo::step_with(&ax.model, &plant, &mut state, w[0], w[1], dt, servo::DEFAULT_SUBSTEPS);
+                    pos.push(state.x);
+                }
+                *end = Some((state, *col.last()?));
+                Some(pos)
             })
             .collect();
+        for a in 0..AXES {
+            if let (Some(before), Some(after)) = (ends[2 * a], ends[2 * a + 1]) {
+                self.twin[a] = Some([before, after]);
+            }
+        }
         let mut columns = columns.into_iter();
         for (a, ax) in self.profile.axes.iter().enumerate() {
             let (desired, command) = (columns.next().flatten(), columns.next().flatten());
@@ -263,7 +340,7 @@ impl<'p> Builder<'p> {
                 (run_before, run_after, fig.before.as_mut(), fig.after.as_mut())
             {
                 for (k, ((&x, &pb), &pa)) in desired.iter().zip(&pos_before).zip(&pos_after).enumerate() {
-                    let (b, e) = (x - pb, x - pa);
+                    let (b, e) = if s.cut { (x - pb, x - pa) } else { (0.0, 0.0) };
                     before.add(b, || at(k));
                     after.add(e, || at(k));
                     fig.series.t_s.push(t0 + k as f64 * dt);
@@ -433,7 +510,7 @@ mod tests {
     #[test]
     fn unshaped_command_has_no_deviation_and_lags() {
         let t = trajectory();
-        let r = build(&profile(), &[SectionRun { trajectory: &t, command: &t.points, move_lines: vec![7] }]);
+        let r = build(&profile(), &[SectionRun { trajectory: &t, command: &t.points, move_lines: vec![7], cut: true }]);
         assert_eq!(r.axes.len(), 1);
         let x = &r.axes[0];
         assert_eq!(x.axis, "x");
@@ -451,7 +528,8 @@ mod tests {
         let t = trajectory();
         // A command that leads the path by 5 periods stands in for a reshaped one.
         let lead: Vec<[f64; AXES]> = (0..t.points.len()).map(|k| t.points[(k + 5).min(t.points.len() - 1)]).collect();
-        let run = || build(&profile(), &[SectionRun { trajectory: &t, command: &lead, move_lines: vec![3] }]);
+        let run =
+            || build(&profile(), &[SectionRun { trajectory: &t, command: &lead, move_lines: vec![3], cut: true }]);
         let (r1, r2) = (run(), run());
         assert!(r1.reshaped && r1.corner.is_some());
         assert!(r1.axes[0].deviation_max_um > 1.0);
