@@ -93,6 +93,20 @@ enum Command {
         #[arg(short = 'o', long = "output", value_name = "DIR")]
         output: PathBuf,
     },
+    /// The program as the interpreter understands it: one block per motion in absolute
+    /// machine coordinates (mm), offsets, cycles, parameters and control flow resolved.
+    Expand {
+        input: PathBuf,
+        /// Output file (stdout when absent or `-`).
+        #[arg(short, long, value_name = "OUT")]
+        output: Option<PathBuf>,
+        /// Read the program in this profile's dialect, with its tool table.
+        #[arg(long = "machine", value_name = "M.toml")]
+        machine: Option<PathBuf>,
+        /// The controller the program is written for (overrides the profile's).
+        #[arg(long, value_enum)]
+        dialect: Option<DialectArg>,
+    },
     /// Parse and interpret only; print every diagnostic.
     Check {
         #[arg(required = true)]
@@ -193,6 +207,9 @@ fn main() -> ExitCode {
         }
         Command::Linuxcnc { input, post, output } => cli::linuxcnc::job(&input, &post, &output),
         Command::LinuxcncConfig { machine, output } => cli::linuxcnc::config(&machine, &output),
+        Command::Expand { input, output, machine, dialect } => {
+            cli::expand::run(&input, output.as_deref(), machine.as_deref(), dialect)
+        }
         Command::Check { inputs, block_delete, machine, dialect } => {
             cli::check::run(&inputs, block_delete, machine.as_deref(), dialect)
         }

@@ -64,9 +64,9 @@ fn is_program(p: &Path) -> bool {
 /// commands, U V W axes, E words, M98, and the G codes of canned cycles, cutter compensation,
 /// probing, threading, lathe cycles, polar coordinates, rotation, scaling, feed per rev.
 fn first_feature(src: &str) -> Option<(usize, usize)> {
-    const UNSUPPORTED_G: [u32; 30] = [
-        410, 411, 420, 421, 730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890, 330, 331, 382, 383, 384, 385,
-        310, 700, 710, 160, 680, 510, 950, 70,
+    const UNSUPPORTED_G: [u32; 25] = [
+        410, 411, 420, 421, 730, 740, 760, 840, 860, 870, 880, 330, 331, 382, 383, 384, 385, 310, 700, 710, 160, 680,
+        510, 950, 70,
     ];
     let mut seen_words = false;
     let mut opened = false;
@@ -177,6 +177,10 @@ fn first_feature(src: &str) -> Option<(usize, usize)> {
 /// Programs without unsupported features that are wrong in themselves (LinuxCNC rejects them
 /// too): path, line, and a part of our message.
 const KNOWN_FAULTS: &[(&str, usize, &str)] = &[
+    // LinuxCNC's polar words (X^...), after the cycle on the line before.
+    ("linuxcnc/nc_files/hole-circle.ngc", 10, "polar coordinate word '^' is not supported"),
+    // Rotated coordinate systems are refused.
+    ("linuxcnc/tests/interp/rotation/g53/g53.ngc", 2, "coordinate system rotation (G10 L2 R) is not supported"),
     ("fanuc-haas-style/lduran2/SQUARE.nc", 9, "is the letter O"),
     ("fanuc-haas-style/lduran2/steps.nc", 9, "is the letter O"),
     ("gcode-rs/tests/data/program_1.gcode", 9, "zero feed rate"),
@@ -216,7 +220,8 @@ const LANGUAGE_REFUSED: &[(&str, usize, &str)] = &[
     ("linuxcnc/nc_files/plasmac/imperial_squares.ngc", 13, "named parameter #<_hal[plasmac.cut-feed-rate]"),
     ("linuxcnc/nc_files/plasmac/metric_circles.ngc", 13, "named parameter #<_hal[plasmac.cut-feed-rate]"),
     ("linuxcnc/nc_files/plasmac/metric_wrench.ngc", 9, "named parameter #<_hal[plasmac.cut-feed-rate]"),
-    ("linuxcnc/nc_files/polar.ngc", 9, "G81: canned cycles not supported"),
+    ("linuxcnc/nc_files/polar.ngc", 10, "unexpected character '^'"),
+    ("linuxcnc/tests/interp/g10/g10-with-g92/test.ngc", 3, "coordinate system rotation (G10 L2 R) is not supported"),
     ("linuxcnc/nc_files/spiral.ngc", 9, "unexpected character '@'"),
     ("linuxcnc/nc_files/threading.ngc", 36, "G33: spindle-synchronized motion (threading) "),
     ("linuxcnc/nc_files/useful-subroutines.ngc", 24, "G41: cutter radius compensation not supported"),
@@ -246,7 +251,6 @@ const LANGUAGE_REFUSED: &[(&str, usize, &str)] = &[
         6,
         "subroutine o1 is never closed",
     ),
-    ("linuxcnc/tests/interp/m98m99/09-disable-fanuc-subs/test-rs274ngc.ngc", 6, "G81: canned cycles not supported"),
     (
         "linuxcnc/tests/interp/m98m99/11-main-program-oword/test-illegal-sub-after-percent.ngc",
         7,
@@ -396,8 +400,8 @@ fn substitute(src: &str) -> String {
 /// LinuxCNC tests/interp/bad: the line of LinuxCNC's fault, and a part of our message there
 /// (or of our first error, earlier, when the program uses a feature we do not support).
 const BAD: &[(&str, usize, &str)] = &[
-    ("a-in-canned-cycle.ngc", 3, "canned cycles"),
-    ("a-in-canned-cycle2.ngc", 2, "canned cycles"),
+    ("a-in-canned-cycle.ngc", 3, "Cannot put an a in canned cycle"),
+    ("a-in-canned-cycle2.ngc", 2, "Cannot put an a in canned cycle"),
     ("ccomp-arcexit.ngc", 7, "cutter radius compensation"),
     ("ccomp-gouging.ngc", 8, "cutter radius compensation"),
     ("exists-1.ngc", 2, "expected '#' in EXISTS[...]"),

@@ -25,7 +25,7 @@ fn sample(name: &str) -> String {
 fn worst_um(src: &str, p: &Profile, reshape: bool, rapids: Rapids) -> f64 {
     let interp = interp::Options { rapids, ..interp::Options::default() };
     let options = SimulateOptions {
-        reshape: reshape.then(|| PostOptions { interp, ..Default::default() }),
+        reshape: reshape.then(|| PostOptions { interp: interp.clone(), ..Default::default() }),
         interp,
         ..Default::default()
     };
@@ -70,8 +70,14 @@ fn controller_rapids_stop_and_settle_before_the_cut() {
     let p = profile("paper-test1");
     let src = sample("short-cuts");
     let interp = interp::Options { rapids: Rapids::Controller, ..interp::Options::default() };
-    let out =
-        post_with(&src, &p, &PostOptions { interp, ..Default::default() }, Keep::Nothing, &mut |_, _| {}).unwrap();
+    let out = post_with(
+        &src,
+        &p,
+        &PostOptions { interp: interp.clone(), ..Default::default() },
+        Keep::Nothing,
+        &mut |_, _| {},
+    )
+    .unwrap();
     let lines: Vec<&str> = out.text.lines().collect();
     // Every G0 is written as the program wrote it, and a dwell follows it at once.
     let rapids: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].starts_with("G0 ")).collect();

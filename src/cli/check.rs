@@ -4,22 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use gcode_reshape::diag::has_errors;
+use gcode_reshape::interp::Options;
 use gcode_reshape::interp::front_end;
-use gcode_reshape::interp::{Dialect, Options};
 
-use super::{CmdResult, Failed, load_profile, print_diags, read_text, sub_files};
+use super::{CmdResult, Failed, print_diags, read_options, read_text, sub_files};
 use crate::DialectArg;
 
 pub fn run(inputs: &[PathBuf], block_delete: bool, machine: Option<&Path>, dialect: Option<DialectArg>) -> CmdResult {
-    // `--dialect` overrides the profile's; with neither, LinuxCNC's (SPEC.md).
-    let profile = machine.map(load_profile).transpose()?.map(|p| p.1);
-    let dialect = match (dialect, &profile) {
-        (Some(d), _) => d.into(),
-        (None, Some(p)) => p.dialect,
-        (None, None) => Dialect::default(),
-    };
-    let max_iterations = profile.and_then(|p| p.max_iterations);
-    let options = Options { block_delete, dialect, max_iterations, ..Options::default() };
+    let options = Options { block_delete, ..read_options(machine, dialect)? };
     let mut ok = true;
     for path in inputs {
         let Ok(src) = read_text(path) else {

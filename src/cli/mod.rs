@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod check;
+pub mod expand;
 pub mod linuxcnc;
 pub mod post;
 pub mod simulate;
@@ -15,7 +16,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use gcode_reshape::diag::{self, Diagnostic};
-use gcode_reshape::interp::Rapids;
+use gcode_reshape::interp::{Dialect, Options, Rapids, ToolTable};
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
@@ -120,6 +121,32 @@ pub fn load_profile(path: &Path) -> Result<(String, Profile), Failed> {
     }
 }
 
+/// The interpreter's options of `check` and `expand` (SPEC.md "Dialect and tools"): the
+/// profile's dialect, iteration bound and tool table (read relative to the profile), when a
+/// profile is given; `--dialect` overrides the profile's.
+pub fn read_options(machine: Option<&Path>, dialect: Option<crate::DialectArg>) -> Result<Options, Failed> {
+    let profile = machine.map(load_profile).transpose()?.map(|p| p.1);
+    let dialect = match (dialect, &profile) {
+        (Some(d), _) => d.into(),
+        (None, Some(p)) => p.dialect,
+        (None, None) => Dialect::default(),
+    };
+    let mut options =
+        Options { dialect, max_iterations: profile.as_ref().and_then(|p| p.max_iterations), ..Options::default() };
+    if let (Some(path), Some(table)) = (machine, profile.as_ref().and_then(|p| p.tool_table.as_ref())) {
+        let file = path.parent().unwrap_or(Path::new("")).join(table);
+        let text = read_text(&file)?;
+        match ToolTable::parse(&text) {
+            Ok(t) => options.tools = Some(std::sync::Arc::new(t)),
+            Err(d) => {
+                print_diags(&file, &text, &[d]);
+                return Err(Failed);
+            }
+        }
+    }
+    Ok(options)
+}
+
 /// Writes `content` to `path` whole or not at all: a temporary file beside it, then a rename.
 /// `None` or `-` writes to stdout.
 pub fn write_output(path: Option<&Path>, content: &[u8]) -> CmdResult {
@@ -214,6 +241,7 @@ pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
                 RapidsArg::Dense => Rapids::Dense,
                 RapidsArg::Controller => Rapids::Controller,
             },
+            ..Default::default()
         },
         subs: Default::default(),
     }

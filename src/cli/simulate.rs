@@ -29,7 +29,7 @@ pub fn run(
     shaping.subs = gcode_reshape::interp::lang::SubFiles::gather(&src, &super::sub_files(input));
     let options = SimulateOptions {
         reshape: reshape.then(|| shaping.clone()),
-        interp: shaping.interp,
+        interp: shaping.interp.clone(),
         subs: shaping.subs.clone(),
         ..Default::default()
     };

@@ -10,6 +10,7 @@
 //! point from their rounded integer: no allocation per number, no `-0.0000`, the same bytes on
 //! every run.
 
+pub mod expand;
 mod number;
 
 use crate::interp::{Inline, Item, Pass, Section, Toolpath};
@@ -215,7 +216,10 @@ mod tests {
             inline: vec![InlinePass { after_moves: 1, pass: pass("(after move 0)"), kind: Inline::Line }],
             output,
         };
-        let tp = Toolpath { items: vec![Item::Pass(pass("G0 X0")), Item::Section(s), Item::Pass(pass("M30"))] };
+        let tp = Toolpath {
+            items: vec![Item::Pass(pass("G0 X0")), Item::Section(s), Item::Pass(pass("M30"))],
+            trace: Vec::new(),
+        };
         let f = Format { machine: "m".into(), period_ms: 1.0, decimals: 4 };
         let got = program(&tp, &[Dense { command: cmd, move_end_sample: ends }], &f);
         let want = format!("(gcode-reshape {}, machine m)\nG0 X0\n{expected}M30\n", env!("CARGO_PKG_VERSION"));

@@ -3,21 +3,26 @@
 //! source text, in order. All coordinates are absolute program coordinates in mm.
 
 mod arc;
+mod cycle;
 pub mod lang;
 mod motion;
 mod nurbs;
+pub mod offsets;
 mod place;
 mod spline;
 mod state;
+mod trace;
 mod words;
 
 pub use arc::fmt_g4;
+pub use offsets::ToolTable;
+pub use spline::linuxcnc_knots;
 
 use crate::diag::{Diagnostic, Span};
 use crate::geometry::{Curve, Vec3};
 use crate::syntax::Program;
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Options {
     /// Block delete switch: when on, blocks starting with `/` are skipped. Off by default.
     pub block_delete: bool,
@@ -28,6 +33,11 @@ pub struct Options {
     pub max_iterations: Option<u64>,
     /// How G0 rapids are written (`--rapids`).
     pub rapids: Rapids,
+    /// The tool table G43 reads (profile key `tool_table`); without one, G43 H leaves the
+    /// tool's Z position unknown (and `expand` refuses it).
+    pub tools: Option<std::sync::Arc<ToolTable>>,
+    /// Record every motion in machine coordinates for `expand` (`Toolpath::trace`).
+    pub trace: bool,
 }
 
 /// How G0 rapids reach the machine (`--rapids`, SPEC.md "The whole timeline").
@@ -72,6 +82,18 @@ impl Dialect {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Toolpath {
     pub items: Vec<Item>,
+    /// With `Options::trace`: the program as the interpreter understood it, in order.
+    pub trace: Vec<Traced>,
+}
+
+/// One step of the program as the interpreter understood it (`expand`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Traced {
+    /// What of a block is neither motion nor offsets, units or modes the trace resolves: its
+    /// M, S, T, G4 and plane words and its comments (messages with their values).
+    Block { text: String, line: u32 },
+    /// A motion in absolute machine coordinates, mm (a rapid has `Feed::Rapid`).
+    Motion(Move),
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -377,7 +399,8 @@ mod tests {
         assert!(warned("G0 X0 Y0 Z0\nG43 H1\nG1 Z-1 F100\nM2\n"));
         assert!(!warned("G0 X0 Y0 Z0\nG43 H1\nG1 X1 F100\nM2\n"));
         assert!(!warned("G92 X0 Y0 Z0\nG1 X1 F100\nM2\n"));
-        assert!(warned("G0 X0 Y0 Z0\nG28\nG1 X1 F100\nM2\n"));
+        // G28 ends at its stored position (#5161-#5163, 0 at the start): known.
+        assert!(!warned("G0 X0 Y0 Z0\nG28\nG1 X1 F100\nM2\n"));
         let (t, d) = run("G0 X0 Y0 Z0 A90\nG1 X1 F100\nM2\n");
         assert!(!crate::diag::has_errors(&d), "{d:?}");
         assert_eq!(t.items.len(), 3);

@@ -26,6 +26,10 @@ impl Interp<'_> {
         e: &mut Effect,
     ) -> Result<(), Diagnostic> {
         let g53 = w.g(GGroup::NonModal).filter(|g| g.0 == G53);
+        if let Some((_, span)) = g53.filter(|_| self.incremental) {
+            return Err(Diagnostic::error(span, "G53 with G91 in force: machine coordinates are absolute")
+                .with_hint("write G90 before the G53 move"));
+        }
         if motion == G0 {
             self.rapid(b, w, g53.is_some(), e);
             return Ok(());
@@ -82,11 +86,12 @@ impl Interp<'_> {
         let moved = AXIS_LETTERS.map(|l| w.has(l));
         let from_known = self.machine_known && (0..AXES).all(|a| self.known[a] || !moved[a]);
         let followed = from_known && !g53 && w.rotary().is_none();
-        self.pos = self.target(w);
-        if g53 {
-            self.mark_unknown(w);
-        } else {
-            self.set_known(w);
+        let target = if g53 { self.machine_target(w) } else { self.target(w) };
+        self.trace_line(self.pos, target, Feed::Rapid, w);
+        self.pos = target;
+        self.set_known(w);
+        if g53 && self.tool_unknown && w.has(b'Z') {
+            self.known[2] = false;
         }
         let end = Vec3::from(self.pos);
         if end == start {
@@ -166,17 +171,6 @@ impl Interp<'_> {
         moved
     }
 
-    pub(super) fn mark_unknown(&mut self, w: &Words) {
-        let given: Vec<usize> = (0..AXES).filter(|&a| w.has(AXIS_LETTERS[a])).collect();
-        if given.is_empty() {
-            self.known = [false; 3];
-        } else {
-            for a in given {
-                self.known[a] = false;
-            }
-        }
-    }
-
     /// The end point of a move from the axis words, mm absolute.
     pub(super) fn target(&self, w: &Words) -> [f64; AXES] {
         let s = self.scale();
@@ -187,6 +181,19 @@ impl Interp<'_> {
             }
         }
         t
+    }
+
+    /// The end point of a G53 move: its axis words are machine coordinates.
+    fn machine_target(&self, w: &Words) -> [f64; AXES] {
+        let s = self.scale();
+        let t = self.off.total();
+        let mut p = self.pos;
+        for (a, &l) in AXIS_LETTERS.iter().enumerate() {
+            if let Some(word) = w.get(l) {
+                p[a] = word.value * s - t[a];
+            }
+        }
+        p
     }
 
     pub(super) fn set_known(&mut self, w: &Words) {

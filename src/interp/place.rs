@@ -24,6 +24,9 @@ impl Interp<'_> {
             return;
         }
         let spans = e.motion_spans.sorted();
+        if let Some(mv) = e.mv.as_ref().filter(|m| m.feed != super::Feed::Rapid).cloned() {
+            self.trace_move(&mv);
+        }
         let Some(mv) = e.mv.take() else {
             if e.stop || e.stop_after {
                 self.stop_pass(b.line, text);
@@ -67,7 +70,7 @@ impl Interp<'_> {
         }
     }
 
-    fn push_move(&mut self, m: Move) {
+    pub(super) fn push_move(&mut self, m: Move) {
         let start = m.curve.start_point();
         let end = m.curve.end_point();
         if self.section.is_none() {

@@ -4,6 +4,7 @@
 
 use crate::AXES;
 
+use super::offsets::{self, Offsets, ToolTable};
 use super::place::{Pending, synced_output};
 use super::spline::NurbsBlock;
 use super::words::{AXIS_LETTERS, GROUPS, Spans, Words};
@@ -51,6 +52,19 @@ pub struct Interp<'a> {
     pub(super) last_g5_pq: Option<[f64; 2]>,
     /// The block's span and evaluated text while a line of the language is interpreted.
     evaluated: Option<(Span, String)>,
+    /// Work offsets, G92, tool length and the stored positions (`offsets.rs`).
+    pub(super) off: Offsets,
+    /// The tool table G43 reads, G10 L1/L10 write (`None`: no table in the profile).
+    pub(super) tools: Option<ToolTable>,
+    /// The tool T selected and the one M6 loaded (0: none).
+    pub(super) tool_selected: Option<u32>,
+    pub(super) tool_loaded: u32,
+    /// A G43 without a tool table: the tool offset is not known (machine Z is not known).
+    pub(super) tool_unknown: bool,
+    /// The canned cycle's sticky words (`cycle.rs`).
+    pub(super) cycle: super::cycle::Sticky,
+    /// With `Options::trace`: the program as understood (`Toolpath::trace`).
+    pub(super) trace: Vec<super::Traced>,
 }
 
 /// What one block does.
@@ -72,6 +86,8 @@ pub(super) struct Effect {
     pub(super) text: Option<String>,
     /// What the block does to the timeline, after its passthrough.
     pub(super) event: Option<super::Event>,
+    /// The moves of a canned cycle, placed after the block's other words.
+    pub(super) cycle: Option<Vec<super::cycle::CycleMove>>,
 }
 
 impl<'a> Interp<'a> {
@@ -109,6 +125,13 @@ impl<'a> Interp<'a> {
             nurbs: None,
             last_g5_pq: None,
             evaluated: None,
+            off: Offsets::default(),
+            tools: options.tools.as_deref().cloned(),
+            tool_selected: None,
+            tool_loaded: 0,
+            tool_unknown: false,
+            cycle: Default::default(),
+            trace: Vec::new(),
         }
     }
 
@@ -127,7 +150,7 @@ impl<'a> Interp<'a> {
         }
         self.close_section();
         self.tail(last_line, tail);
-        (Toolpath { items: self.items }, self.diags)
+        (Toolpath { items: self.items, trace: self.trace }, self.diags)
     }
 
     /// The F in force in the units in force (as the program would write it now).
@@ -208,11 +231,24 @@ impl<'a> Interp<'a> {
             return;
         }
         let was_g5 = self.last_g5_pq.take();
+        self.trace_before(b, text);
         let mut e = Effect::default();
         match self.effect(b, &w, was_g5, &mut e) {
             Ok(()) => {
+                if let Some(moves) = e.cycle.take() {
+                    let rest = super::place::remainder(text, b.span.start, e.motion_spans.sorted());
+                    if rest.trim().is_empty() {
+                        self.close_section();
+                    } else {
+                        self.stop_pass(b.line, &rest);
+                    }
+                    self.cycle_moves(b, moves);
+                    self.trace_after(b, text);
+                    return;
+                }
                 let given = e.text.take();
                 self.emit(b, given.as_deref().unwrap_or(text), &mut e);
+                self.trace_after(b, text);
                 if let Some(event) = e.event.take() {
                     self.close_section();
                     self.items.push(Item::Event(event));
@@ -251,14 +287,19 @@ impl<'a> Interp<'a> {
             return err(b'H', "G code");
         }
         let nurbs = matches!(motion, Some(G5_2 | G6_2));
-        if w.has(b'L') && !(non_modal == Some(G10) || motion == Some(G5_2) || w.has_m(&[66])) {
+        let cycle = matches!(motion, Some(G81 | G82 | G83 | G85 | G89));
+        if w.has(b'L') && !(non_modal == Some(G10) || motion == Some(G5_2) || cycle || w.has_m(&[66])) {
             return err(b'L', "G code");
         }
-        let p_users = matches!(non_modal, Some(G4 | G10)) || path == Some(G64) || arc || nurbs || motion == Some(G5);
+        let p_users = matches!(non_modal, Some(G4 | G10))
+            || path == Some(G64)
+            || arc
+            || nurbs
+            || matches!(motion, Some(G5 | G82 | G89));
         if w.has(b'P') && !p_users && !any_m {
             return err(b'P', "G code");
         }
-        if w.has(b'Q') && !(path == Some(G64) || motion == Some(G5) || motion == Some(G6_2) || any_m) {
+        if w.has(b'Q') && !(path == Some(G64) || matches!(motion, Some(G5 | G6_2 | G83)) || any_m) {
             return err(b'Q', "G code");
         }
         if w.has(b'R') {
@@ -268,7 +309,8 @@ impl<'a> Interp<'a> {
                     "R word is ambiguous on a line with both G64 and M19 - use separate lines",
                 ));
             }
-            if !(arc || motion == Some(G6_2) || non_modal == Some(G10) || path == Some(G64) || w.has_m(&[19])) {
+            if !(arc || cycle || motion == Some(G6_2) || non_modal == Some(G10) || path == Some(G64) || w.has_m(&[19]))
+            {
                 return err(b'R', "G code");
             }
         }
@@ -285,7 +327,8 @@ impl<'a> Interp<'a> {
     fn effect(&mut self, b: &Block, w: &Words, was_g5: Option<[f64; 2]>, e: &mut Effect) -> Result<(), Diagnostic> {
         let non_modal = w.g(GGroup::NonModal);
         // These codes take the block's axis words as their own arguments, not as a move.
-        let axes_owner = matches!(non_modal, Some((G10 | G28 | G30 | G52 | G92, _)));
+        let axes_owner = matches!(non_modal, Some((G10 | G28 | G30 | G52 | G92, _)))
+            || matches!(w.g(GGroup::ToolLength), Some((G43_1, _)));
         let block_motion = w.g(GGroup::Motion);
         let moving_words = w.axes() || w.rotary().is_some() || [b'I', b'J', b'K', b'R'].iter().any(|&l| w.has(l));
         let motion = match block_motion {
@@ -299,8 +342,10 @@ impl<'a> Interp<'a> {
         if let Some(span) = w.g(GGroup::NurbsEnd).map(|g| g.1) {
             return Err(Diagnostic::error(span, "G5.3 without a G5.2 NURBS block to end"));
         }
-        // Modes first: the F word is read in the units in force after this block's G20/G21.
-        self.modes(w, e);
+        // Tools first (T, M6, M61 come before G43 in LinuxCNC's order), then modes: the F
+        // word is read in the units in force after this block's G20/G21.
+        self.track_tools(w);
+        self.modes(w, e)?;
         if let Some(f) = w.get(b'F') {
             self.feed_raw = Some(f.value);
             self.feed_scale = self.scale();
@@ -316,11 +361,19 @@ impl<'a> Interp<'a> {
             e.stop |= mode_changed;
             return Ok(());
         };
+        if super::cycle::is_cycle(motion) {
+            return self.cycle(b, w, motion, e);
+        }
         self.make_move(b, w, motion, was_g5, e)
     }
 
+    /// The canned cycles' return mode (G98, G99) as G code times 10; `None`: not set (G99's).
+    pub(super) fn return_mode(&self) -> Option<u32> {
+        self.modal[GGroup::ReturnMode as usize]
+    }
+
     /// The block's modal G codes but its motion; a change of one stops the machine.
-    fn modes(&mut self, w: &Words, e: &mut Effect) {
+    fn modes(&mut self, w: &Words, e: &mut Effect) -> Result<(), Diagnostic> {
         if let Some((c, _)) = w.g(GGroup::Units) {
             let inch = c == G20;
             e.stop |= inch != self.inch;
@@ -362,17 +415,19 @@ impl<'a> Interp<'a> {
             if let Some((c, _)) = w.g(group) {
                 if self.modal[group as usize] != Some(c) {
                     e.stop = true;
-                    if group == GGroup::CoordSystem {
-                        self.known = [false; 3];
-                    }
                 }
                 self.modal[group as usize] = Some(c);
+                if group == GGroup::CoordSystem && offsets::system_of(c) != self.off.system {
+                    let k = offsets::system_of(c);
+                    self.shift(|o| o.system = k);
+                }
             }
         }
-        if w.g(GGroup::ToolLength).is_some() {
+        if let Some((c, span)) = w.g(GGroup::ToolLength) {
             e.stop = true;
-            self.known[2] = false;
+            self.tool_length(c, span, w)?;
         }
+        Ok(())
     }
 
     /// The T and M words: all but the motion-synchronised outputs stop the machine, the program
@@ -416,23 +471,17 @@ impl<'a> Interp<'a> {
                 }
             },
             G28 | G30 => {
-                self.mark_unknown(w);
+                self.home(c, w, e)?;
                 self.unknown_after(e);
             }
-            G52 => self.mark_unknown(w),
-            G10 | G92_1 | G92_2 | G92_3 => self.known = [false; 3],
-            G92 => {
-                if !w.axes() {
-                    return Err(Diagnostic::error(span, "G92 without axis words"));
-                }
-                let s = self.scale();
-                for (a, &l) in AXIS_LETTERS.iter().enumerate() {
-                    if let Some(word) = w.get(l) {
-                        self.pos[a] = word.value * s;
-                        self.known[a] = true;
-                    }
-                }
+            G28_1 | G30_1 => {
+                let m = self.machine_pos();
+                self.off.store(if c == G28_1 { offsets::G28_BASE } else { offsets::G30_BASE }, m);
             }
+            G52 | G92 => self.axis_offsets(c, span, w)?,
+            G92_1 | G92_2 => self.shift(|o| o.clear_g92(c == G92_2)),
+            G92_3 => self.shift(|o| o.restore_g92()),
+            G10 => self.g10(span, w)?,
             _ => {}
         }
         Ok(())
@@ -442,6 +491,9 @@ impl<'a> Interp<'a> {
     fn set_motion_mode(&mut self, block_motion: Option<(u32, Span)>) -> bool {
         let Some((c, _)) = block_motion else { return false };
         let m = if c == G80 { None } else { Some(c) };
+        if !super::cycle::is_cycle(c) {
+            self.cycle.il = None;
+        }
         let changed = m != self.motion;
         self.motion = m;
         changed

@@ -22,6 +22,8 @@ pub(super) const AXIS_LETTERS: [u8; AXES] = {
 /// The words of one block, by letter and by modal group (indices into the block's words).
 pub(super) struct Words<'b> {
     words: &'b [Word],
+    span: Span,
+    line: u32,
     letter: [u8; 26],
     g: [u8; GROUPS],
 }
@@ -30,7 +32,7 @@ const NONE: u8 = u8::MAX;
 
 impl<'b> Words<'b> {
     pub(super) fn new(b: &'b Block) -> Self {
-        let mut w = Words { words: &b.words, letter: [NONE; 26], g: [NONE; GROUPS] };
+        let mut w = Words { words: &b.words, span: b.span, line: b.line, letter: [NONE; 26], g: [NONE; GROUPS] };
         for (i, word) in b.words.iter().enumerate().take(usize::from(NONE)) {
             let i = i as u8;
             match word.letter {
@@ -52,6 +54,12 @@ impl<'b> Words<'b> {
     }
     pub(super) fn get(&self, l: u8) -> Option<Word> {
         self.words.get(usize::from(self.letter[(l - b'A') as usize])).copied()
+    }
+    pub(super) fn block_span(&self) -> Span {
+        self.span
+    }
+    pub(super) fn block_line(&self) -> u32 {
+        self.line
     }
     pub(super) fn has(&self, l: u8) -> bool {
         self.letter[(l - b'A') as usize] != NONE

@@ -38,6 +38,9 @@ pub struct Profile {
     /// The bound on a program's loop iterations and calls in all (key `max_iterations`,
     /// default `interp::lang::DEFAULT_MAX_ITERATIONS`).
     pub max_iterations: Option<u64>,
+    /// The tool table's path as written (key `tool_table`, LinuxCNC's .tbl format, relative to
+    /// the profile); the binary reads it.
+    pub tool_table: Option<String>,
 }
 
 /// The bounds on one job's size: beyond them a job is refused before it is planned, so that
@@ -122,6 +125,8 @@ struct RawProfile {
     dialect: Option<Spanned<String>>,
     #[serde(default)]
     max_iterations: Option<Spanned<f64>>,
+    #[serde(default)]
+    tool_table: Option<String>,
     #[serde(default)]
     job_motion_max_s: Option<Spanned<f64>>,
     #[serde(default)]
@@ -274,5 +279,6 @@ pub fn load(src: &str) -> Result<Profile, Vec<Diagnostic>> {
         job,
         dialect,
         max_iterations,
+        tool_table: raw.tool_table,
     })
 }

@@ -117,7 +117,7 @@ fn unknown_and_missing_keys() {
     check(
         &edit("decimals = 4\n", "decimals = 4\nspeed = 3\n"),
         &[
-            "10:1: unknown field `speed`, expected one of `name`, `period_ms`, `feed_max_mm_s`, `chord_error_mm`, `corner_tolerance_mm`, `decimals`, `dialect`, `max_iterations`, `job_motion_max_s`, `job_samples_max`, `job_output_max_mb`, `axes`",
+            "10:1: unknown field `speed`, expected one of `name`, `period_ms`, `feed_max_mm_s`, `chord_error_mm`, `corner_tolerance_mm`, `decimals`, `dialect`, `max_iterations`, `tool_table`, `job_motion_max_s`, `job_samples_max`, `job_output_max_mb`, `axes`",
         ],
     );
     check(&edit("kp = 1000.0\n", ""), &["11:1: missing field `kp`"]);

@@ -2,6 +2,7 @@
 //! No file, terminal or clock here: progress is a callback.
 
 pub mod bounds;
+pub mod expand;
 pub mod post;
 pub mod safety;
 pub mod simulate;

@@ -161,10 +161,10 @@ pub fn simulate(
     let limits = profile.limits();
     let dt = profile.period_s();
     let post = match &options.reshape {
-        Some(p) => PostOptions { interp: options.interp, subs: options.subs.clone(), ..p.clone() },
+        Some(p) => PostOptions { interp: options.interp.clone(), subs: options.subs.clone(), ..p.clone() },
         None => PostOptions {
             no_reshape: true,
-            interp: options.interp,
+            interp: options.interp.clone(),
             subs: options.subs.clone(),
             ..PostOptions::default()
         },

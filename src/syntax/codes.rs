@@ -93,8 +93,14 @@ pub const G17: u32 = 170;
 pub const G18: u32 = 180;
 pub const G20: u32 = 200;
 pub const G28: u32 = 280;
+pub const G28_1: u32 = 281;
 pub const G30: u32 = 300;
+pub const G30_1: u32 = 301;
 pub const G40: u32 = 400;
+pub const G43: u32 = 430;
+pub const G43_1: u32 = 431;
+pub const G43_2: u32 = 432;
+pub const G49: u32 = 490;
 pub const G52: u32 = 520;
 pub const G53: u32 = 530;
 pub const G54: u32 = 540;
@@ -104,6 +110,11 @@ pub const G69: u32 = 690;
 pub const G70: u32 = 700;
 pub const G71: u32 = 710;
 pub const G80: u32 = 800;
+pub const G81: u32 = 810;
+pub const G82: u32 = 820;
+pub const G83: u32 = 830;
+pub const G85: u32 = 850;
+pub const G89: u32 = 890;
 pub const G90_1: u32 = 901;
 pub const G91: u32 = 910;
 pub const G92: u32 = 920;
@@ -111,6 +122,8 @@ pub const G92_1: u32 = 921;
 pub const G92_2: u32 = 922;
 pub const G92_3: u32 = 923;
 pub const G93: u32 = 930;
+pub const G98: u32 = 980;
+pub const G99: u32 = 990;
 
 /// Modal group and support of a G code given as value times 10 (`Word::code`); `None` for a
 /// code that is not in the dialect.
@@ -123,9 +136,10 @@ pub fn g_code(code: u32) -> Option<(GGroup, Support)> {
         53 => (NurbsEnd, s),
         330 | 331 => (Motion, Unsupported("spindle-synchronized motion (threading)")),
         382..=385 | 310 => (Motion, Unsupported("probing")),
-        730 | 740 | 810 | 820 | 830 | 840 | 841 | 850 | 860 | 870 | 880 | 881 | 890 => {
-            (Motion, Unsupported("canned cycles"))
-        }
+        810 | 820 | 830 | 850 | 890 => (Motion, s),
+        730 => (Motion, Unsupported("chip-break peck drilling")),
+        740 | 840 | 841 => (Motion, Unsupported("tapping cycles (spindle-synchronised)")),
+        860 | 870 | 880 | 881 => (Motion, Unsupported("boring cycles that stop or orient the spindle")),
         760 => (Motion, Unsupported("the threading cycle")),
         700 | 710 | 711 | 712 | 720 | 721 | 722 => (Motion, Unsupported("lathe cycles")),
         40 | 100 | 280 | 281 | 300 | 301 | 520 | 530 | 920 | 921 | 922 | 923 => (NonModal, s),
@@ -180,7 +194,7 @@ mod tests {
     fn groups() {
         assert_eq!(g_code(10), Some((GGroup::Motion, Support::Supported)));
         assert_eq!(g_code(62).map(|g| g.0), Some(GGroup::Motion));
-        assert!(matches!(g_code(810), Some((_, Support::Unsupported(_)))));
+        assert!(matches!(g_code(730), Some((_, Support::Unsupported(_)))));
         assert_eq!(g_code(1230), None);
         assert_eq!(g_name(62), "G6.2");
         assert_eq!(g_name(540), "G54");

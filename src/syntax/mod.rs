@@ -467,9 +467,9 @@ mod tests {
     #[test]
     fn errors() {
         check(
-            "G1 X1 X2\nG81 X1\nG0 G1 X1\nO100 sub\nG1 U5\n",
+            "G1 X1 X2\nG73 X1\nG0 G1 X1\nO100 sub\nG1 U5\n",
             "t:1:7: error: two X words on one line\n\
-             t:2:1: error: G81: canned cycles not supported\n  = hint: the CAM post must expand canned cycles into G0/G1/G2/G3 moves\n\
+             t:2:1: error: G73: chip-break peck drilling not supported\n  = hint: the CAM post must expand chip-break peck drilling into G0/G1/G2/G3 moves\n\
              t:3:4: error: G0 and G1 on one line are both in the motion modal group\n\
              t:4:1: error: O-words (subroutines and control flow) are not supported\n  = hint: the CAM post must expand subroutines, loops and conditions into plain blocks\n\
              t:5:4: error: axis word U5: the U, V and W axes are not supported\n  = hint: only the X, Y and Z axes are supported",

@@ -13,6 +13,7 @@ mod text;
 use std::collections::HashMap;
 use std::rc::Rc;
 
+use super::offsets;
 use super::state::Interp;
 use super::{Options, Toolpath};
 use crate::diag::{Diagnostic, Span};
@@ -288,7 +289,13 @@ impl Run<'_, '_> {
         }
         for (t, v) in sets {
             match t {
-                Target::Numbered(n) => self.params.set(n, v),
+                Target::Numbered(n) => {
+                    self.params.set(n, v);
+                    // The offsets' parameters live with the block interpreter's offsets.
+                    if (offsets::FIRST..=offsets::LAST).contains(&n) {
+                        self.interp.off.set(n, v);
+                    }
+                }
                 Target::Named(n) => self.params.set_named(&n, v),
             }
         }
@@ -330,6 +337,12 @@ impl Run<'_, '_> {
         };
         let before = self.interp.diags.len();
         self.interp.block_evaluated(&b, &concrete);
+        if self.interp.off.dirty {
+            self.interp.off.dirty = false;
+            for n in offsets::FIRST..=offsets::LAST {
+                self.params.set(n, self.interp.off.get(n));
+            }
+        }
         let new: Vec<Diagnostic> = self.interp.diags.drain(before..).collect();
         for mut d in new {
             if d.span != site {
