@@ -5,7 +5,7 @@
 
 #[path = "shared/corpus.rs"]
 mod shared_corpus;
-use shared_corpus::{corpus, files};
+use shared_corpus::{SUBROUTINE_FILES, corpus, files};
 
 use std::path::Path;
 use std::process::Command;
@@ -19,18 +19,11 @@ const RS274: &str = "/usr/bin/rs274";
 
 /// Programs whose motion is not compared, and why.
 const NOT_COMPARED: &[(&str, &str)] = &[
-    ("unit-conversion/", "rotary positions and the offsets G10 L2 and G92 set are not tracked"),
-    ("g10/g10-with-g92/", "work offsets are not tracked: positions are program coordinates"),
-    ("nc_files/offsets.ngc", "tool offsets (M61, G43) are not applied"),
-    ("nc_files/systems.ngc", "work offsets (G10 L2, G54-G59.3) are not tracked"),
-    ("stcline/smiley.nc", "tool lengths (G43 H1) are not applied"),
+    ("nc_files/offsets.ngc", "rs274 refuses its `M61 Q#<n> G43` (its stand-alone tool table)"),
+    ("nc_files/systems.ngc", "G5.1 splines, which rs274 prints as NURBS calls that are not compared"),
+    ("unit-conversion/", "rotary positions are not tracked"),
+    ("stcline/smiley.nc", "G43 H1 without a tool table: Z is not known (tests/expand.rs compares it with one)"),
     ("G6/Curva_Stella_1_2-xy.ngc", "Fanuc's G6.2 NURBS, which rs274 does not take"),
-    // Files that only define a subroutine: LinuxCNC refuses to run one as a program; we run nothing.
-    ("data/_linuxcnc_dot.ngc", "a subroutine file"),
-    ("nc_files/increment.ngc", "a subroutine file"),
-    ("ngcgui_lib/arc1.ngc", "a subroutine file"),
-    ("ngcgui_lib/helix.ngc", "a subroutine file"),
-    ("ngcgui_lib/qpocket.ngc", "a subroutine file"),
     // Known difference: LinuxCNC's rules for a main program beside o-subs (M30 before the first
     // sub, no end at the end of the file) are not applied; we accept these.
     ("test-illegal-end-main-with-eof.ngc", "LinuxCNC's main-program rules"),
@@ -132,7 +125,10 @@ fn programs_in_the_language_move_as_linuxcnc_does() {
     let (mut compared, mut failures) = (0, Vec::new());
     for p in all.iter().filter(|p| p.extension().is_some_and(|e| e == "ngc" || e == "nc")) {
         let name = p.to_string_lossy();
-        if name.contains("/interp/bad/") || NOT_COMPARED.iter().any(|n| name.contains(n.0)) {
+        if name.contains("/interp/bad/")
+            || NOT_COMPARED.iter().any(|n| name.contains(n.0))
+            || SUBROUTINE_FILES.iter().any(|n| name.contains(n))
+        {
             continue;
         }
         match compare(p) {

@@ -223,6 +223,7 @@ impl<'a> Interp<'a> {
             return;
         }
         if b.words.is_empty() {
+            self.trace_before(b, text);
             self.non_stop(b, text, text.to_string(), &[]);
             return;
         }

@@ -32,3 +32,14 @@ pub fn files(dir: &Path, out: &mut Vec<PathBuf>) {
         }
     }
 }
+
+/// The corpus files that only define a subroutine: LinuxCNC refuses to run one as a program
+/// (and the front end runs nothing of it), so no test compares their motion.
+#[allow(dead_code)]
+pub const SUBROUTINE_FILES: &[&str] = &[
+    "data/_linuxcnc_dot.ngc",
+    "nc_files/increment.ngc",
+    "ngcgui_lib/arc1.ngc",
+    "ngcgui_lib/helix.ngc",
+    "ngcgui_lib/qpocket.ngc",
+];

@@ -1,0 +1,257 @@
+//! `expand` (SPEC.md "expand") against LinuxCNC's interpreter and against `post`:
+//!
+//! - every corpus program that `expand` accepts and LinuxCNC's `rs274 -g` runs makes the same
+//!   motions: the end points of every traverse, feed and arc, in order, in machine coordinates
+//!   (rs274 prints program coordinates and the offsets it sets: SET_G5X_OFFSET, SET_G92_OFFSET,
+//!   USE_TOOL_LENGTH_OFFSET; both sides with the same tool table). Runs where rs274 is
+//!   installed; in CI (`CI=true`) its absence is a failure, as the corpus's;
+//! - the output of `expand` is a program that `check` accepts and that `post --no-reshape`
+//!   turns into the same dense blocks as the input (the samples, and programs with offsets and
+//!   canned cycles).
+
+#[path = "shared/corpus.rs"]
+mod shared_corpus;
+use shared_corpus::{SUBROUTINE_FILES, corpus, files};
+
+use std::path::Path;
+use std::process::Command;
+
+use gcode_reshape::diag::has_errors;
+use gcode_reshape::interp::{Options, ToolTable, front_end};
+use gcode_reshape::pipeline::expand::expand;
+use gcode_reshape::pipeline::post::{PostOptions, post};
+
+const RS274: &str = "/usr/bin/rs274";
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// The tool table both interpreters read.
+const TOOLS: &str = "T1 P1 Z12.5 D6\nT2 P2 Z-3.25 D3\nT3 P3 Z40 D10\nT4 P4 Z7.5\nT5 P5 Z2\nT6 P6 Z6\nT10 P10 Z10\n";
+
+/// Programs whose motion is not compared, and why.
+const NOT_COMPARED: &[(&str, &str)] = &[
+    ("G6/", "Fanuc's G6.2 NURBS, which rs274 does not take"),
+    // `T1 M06 G43 H1` on one line: after M6 the stand-alone rs274 takes the position back from
+    // its canon in the coordinates before the G43 (LinuxCNC itself reads the machine's).
+    ("nc_files/skeleton.ngc", "rs274's position after M6 with G43 on the same line"),
+    // Arcs within LinuxCNC's inch tolerance of the end radius, beyond its mm one: written in
+    // mm, check refuses them (expand writes the arc as the interpreter keeps it).
+    ("good-arc.big.imperial.center-format.ngc", "an inch arc beyond the mm radius tolerance"),
+    ("good-arc.small.imperial.center-format.ngc", "an inch arc beyond the mm radius tolerance"),
+];
+
+/// End points, in order, consecutive repeats dropped.
+fn push(moves: &mut Vec<[f64; 3]>, p: [f64; 3]) {
+    if moves.last().is_none_or(|q| (0..3).any(|i| (p[i] - q[i]).abs() > 1e-6)) {
+        moves.push(p);
+    }
+}
+
+/// rs274's motions in machine coordinates, mm; `None` where it makes a NURBS or a probe.
+fn theirs(out: &str) -> Option<Vec<[f64; 3]>> {
+    let (mut g5x, mut g92, mut tool, mut k) = ([0.0; 3], [0.0; 3], [0.0; 3], 1.0);
+    let mut plane = 0;
+    let mut moves = vec![[0.0; 3]];
+    for l in out.lines() {
+        let args = |name: &str| -> Option<Vec<f64>> {
+            let i = l.find(name)?;
+            let inner = &l[i + name.len()..l.rfind(')')?];
+            Some(inner.split([',', ' ']).filter_map(|x| x.trim().parse().ok()).collect())
+        };
+        if l.contains("NURBS") || l.contains("PROBE") || l.contains("RIGID_TAP") {
+            return None;
+        }
+        if l.contains("USE_LENGTH_UNITS(CANON_UNITS_INCHES") {
+            k = 25.4;
+        } else if l.contains("USE_LENGTH_UNITS(CANON_UNITS_MM") {
+            k = 1.0;
+        }
+        plane = if l.contains("SELECT_PLANE(CANON_PLANE_XZ") {
+            1
+        } else if l.contains("SELECT_PLANE(CANON_PLANE_YZ") {
+            2
+        } else if l.contains("SELECT_PLANE(CANON_PLANE_XY") {
+            0
+        } else {
+            plane
+        };
+        let mach = |p: [f64; 3], g5x: [f64; 3], g92: [f64; 3], tool: [f64; 3]| -> [f64; 3] {
+            std::array::from_fn(|a| (p[a] + g5x[a] + g92[a] + tool[a]) * k)
+        };
+        if let Some(a) = args("SET_G5X_OFFSET(") {
+            g5x = [a[1], a[2], a[3]];
+        } else if let Some(a) = args("SET_G92_OFFSET(") {
+            g92 = [a[0], a[1], a[2]];
+        } else if let Some(a) = args("USE_TOOL_LENGTH_OFFSET(") {
+            tool = [a[0], a[1], a[2]];
+        } else if let Some(a) = args("STRAIGHT_TRAVERSE(").or_else(|| args("STRAIGHT_FEED(")) {
+            push(&mut moves, mach([a[0], a[1], a[2]], g5x, g92, tool));
+        } else if let Some(a) = args("ARC_FEED(") {
+            let p = match plane {
+                0 => [a[0], a[1], a[5]],
+                1 => [a[1], a[5], a[0]],
+                _ => [a[5], a[0], a[1]],
+            };
+            push(&mut moves, mach(p, g5x, g92, tool));
+        }
+    }
+    Some(moves)
+}
+
+/// The motions of an expand output: every G0/G1/G2/G3/G5 block's end point; `None` where it
+/// holds a multi-block NURBS.
+fn ours(text: &str) -> Option<Vec<[f64; 3]>> {
+    let mut at = [0.0; 3];
+    let mut moves = vec![at];
+    for l in text.lines() {
+        if l.starts_with('(') || !l.split(' ').any(|w| ["G0", "G1", "G2", "G3", "G5", "G5.1"].contains(&w)) {
+            if l.contains("G5.2") || l.contains("G6.2") {
+                return None;
+            }
+            continue;
+        }
+        for w in l.split(' ') {
+            let axis = ["X", "Y", "Z"].iter().position(|a| w.starts_with(a));
+            if let (Some(a), Ok(v)) = (axis, w[1..].parse::<f64>()) {
+                at[a] = v;
+            }
+        }
+        push(&mut moves, at);
+    }
+    Some(moves)
+}
+
+fn tools() -> Options {
+    let table = ToolTable::parse(TOOLS).expect("the test's tool table");
+    Options { tools: Some(std::sync::Arc::new(table)), ..Options::default() }
+}
+
+/// Ok(None): not compared (expand refuses it, or it makes what the comparison does not read).
+fn compare(path: &Path, tbl: &Path) -> Result<Option<usize>, String> {
+    let Ok(src) = std::fs::read_to_string(path) else { return Ok(None) };
+    let dir = path.parent().expect("a folder");
+    let subs = |name: &str| std::fs::read_to_string(dir.join(format!("{name}.ngc"))).ok();
+    let (text, _) = expand(&src, &tools(), &subs);
+    let Some(text) = text else { return Ok(None) };
+    let out = Command::new(RS274).arg("-t").arg(tbl).arg("-g").arg(path).current_dir(dir).output();
+    let out = out.map_err(|e| e.to_string())?;
+    let canon = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Ok(None);
+    }
+    let (Some(a), Some(b)) = (ours(&text), theirs(&canon)) else { return Ok(None) };
+    if a.len() != b.len() {
+        return Err(format!("{} motions, rs274 {}", a.len(), b.len()));
+    }
+    for (k, (p, q)) in a.iter().zip(&b).enumerate() {
+        // rs274 prints 4 decimals in the program's units (an inch's is 2.5 um).
+        if (0..3).any(|i| (p[i] - q[i]).abs() > 2e-3 * q[i].abs().max(1.0)) {
+            return Err(format!("motion {k}: ours {p:?}, rs274 {q:?}"));
+        }
+    }
+    // The output is itself a program the front end accepts.
+    let (_, diags) = front_end(&text, &Options::default(), &|_| None);
+    if has_errors(&diags) {
+        return Err(format!("check refuses the output: {:?}", diags.iter().find(|d| d.is_error())));
+    }
+    Ok(Some(a.len()))
+}
+
+#[test]
+fn expand_moves_as_rs274_does() {
+    let Some(root) = corpus() else { return };
+    if !Path::new(RS274).exists() {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "{RS274} is absent, and CI=true");
+        println!("note: {RS274} is absent; the comparison with LinuxCNC is skipped");
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("expand-test-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let tbl = tmp.join("tools.tbl");
+    // rs274 reads its tool table in its machine units, inches.
+    let inch: String = TOOLS
+        .lines()
+        .map(|l| {
+            let words: Vec<String> = l
+                .split(' ')
+                .map(|w| match w.strip_prefix('Z') {
+                    Some(z) => format!("Z{}", z.parse::<f64>().expect("a number") / 25.4),
+                    None => w.to_string(),
+                })
+                .collect();
+            words.join(" ") + "\n"
+        })
+        .collect();
+    std::fs::write(&tbl, inch).expect("tool table");
+    let mut all = Vec::new();
+    files(&root, &mut all);
+    let (mut compared, mut motions, mut failures) = (0, 0, Vec::new());
+    for p in all.iter().filter(|p| p.extension().is_some_and(|e| e == "ngc" || e == "nc")) {
+        let name = p.to_string_lossy();
+        if name.contains("/interp/bad/")
+            || NOT_COMPARED.iter().any(|n| name.contains(n.0))
+            || SUBROUTINE_FILES.iter().any(|n| name.contains(n))
+        {
+            continue;
+        }
+        match compare(p, &tbl) {
+            Ok(Some(n)) => {
+                compared += 1;
+                motions += n;
+            }
+            Ok(None) => {}
+            Err(e) => failures.push(format!("{name}: {e}")),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    println!("expand against rs274: {compared} programs, {motions} motions, {} differ", failures.len());
+    assert!(failures.is_empty(), "{} programs differ:\n{}", failures.len(), failures.join("\n"));
+    assert!(compared >= 50, "compared only {compared}");
+}
+
+/// The dense sections of `post --no-reshape`: each section's samples (mm, absolute).
+fn dense(src: &str, profile: &gcode_reshape::machine::Profile) -> Vec<Vec<[f64; 3]>> {
+    let options = PostOptions { no_reshape: true, ..PostOptions::default() };
+    let out = post(src, profile, &options, &mut |_, _| {}).unwrap_or_else(|d| panic!("post refused: {d:?}\n{src}"));
+    out.sections.iter().map(|s| s.command().to_vec()).collect()
+}
+
+fn same_post(name: &str, src: &str, profile: &gcode_reshape::machine::Profile) {
+    let (text, diags) = expand(src, &Options::default(), &|_| None);
+    let text = text.unwrap_or_else(|| panic!("{name}: expand refused it: {diags:?}"));
+    let (_, diags) = front_end(&text, &Options::default(), &|_| None);
+    assert!(!has_errors(&diags), "{name}: check refuses the output: {diags:?}\n{text}");
+    let (a, b) = (dense(src, profile), dense(&text, profile));
+    assert!(!a.is_empty(), "{name}: no dense sections");
+    assert_eq!(a.len(), b.len(), "{name}: {} dense sections, from its expand output {}", a.len(), b.len());
+    for (k, (p, q)) in a.iter().zip(&b).enumerate() {
+        assert_eq!(p.len(), q.len(), "{name}: section {k} has {} samples, from its expand output {}", p.len(), q.len());
+        // The expand output's coordinates are rounded to 1 nm.
+        let worst = p.iter().zip(q).flat_map(|(x, y)| (0..3).map(move |i| (x[i] - y[i]).abs())).fold(0.0, f64::max);
+        assert!(worst < 1e-5, "{name}: section {k} is {worst} mm off from its expand output's");
+    }
+}
+
+#[test]
+fn post_of_expand_is_post_of_the_input() {
+    let profile_src = std::fs::read_to_string(Path::new(ROOT).join("machines/paper-test1.toml")).expect("profile");
+    let profile = gcode_reshape::machine::load(&profile_src).expect("profile loads");
+    for name in ["corners", "helix", "between-moves", "dwell-between", "short-cuts", "alternate"] {
+        let src = std::fs::read_to_string(Path::new(ROOT).join(format!("samples/{name}.nc"))).expect("sample");
+        same_post(name, &src, &profile);
+    }
+    // Offsets and cycles: the input's dense blocks are in its program coordinates, the expand
+    // output's in machine coordinates; with the offsets zero where the sections run, both agree.
+    let drilling = "G21 G90 G17 G94\nG0 X0 Y0 Z5\nF300\nG99 G81 X10 Y5 Z-2 R1\nX20\nG98 G83 X30 Z-3 R1 Q1.2\nG80\nG0 Z5\nG1 X0 Y0 F600\nM30\n";
+    same_post("drilling", drilling, &profile);
+}
+
+#[test]
+fn expand_resolves_offsets_cycles_and_messages() {
+    let src = "G21 G90\nG10 L2 P2 X10 Y20 Z5\nG55 G0 X1 Y1 Z1\n#1 = 3\n(DEBUG, one #1)\nG92 X0 Y0\nG1 X2 F100\nG20 G1 X0.1\nG53 G0 Z0\nG21 G54 G0 X0 Y0\nG81 X1 Y1 Z-1 R2 F60\nG80\nG2 X3 Y1 I1 J0 F120\nM2\n";
+    let (text, diags) = expand(src, &Options::default(), &|_| None);
+    assert!(!has_errors(&diags), "{diags:?}");
+    // G92's offset (1, 1, 0) stays in force in G54; the cycle starts with the rise to R.
+    let expected = "G21 G90 G94\nG0 X11.000000 Y21.000000 Z6.000000\n(DEBUG, one 3.000000)\nG1 X13.000000 F100.000000\n\
+                    G1 X13.540000\nG0 Z0.000000\nG0 X1.000000 Y1.000000\nG0 Z2.000000\nG0 X2.000000 Y2.000000\n\
+                    G1 Z-1.000000 F60.000000\nG0 Z2.000000\nG17 G2 X4.000000 I1.000000 J0.000000 F120.000000\nM2\n";
+    assert_eq!(text.as_deref(), Some(expected));
+}
