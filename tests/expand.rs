@@ -255,3 +255,13 @@ fn expand_resolves_offsets_cycles_and_messages() {
                     G1 Z-1.000000 F60.000000\nG0 Z2.000000\nG17 G2 X4.000000 I1.000000 J0.000000 F120.000000\nM2\n";
     assert_eq!(text.as_deref(), Some(expected));
 }
+
+#[test]
+fn offsets_as_rs274_sets_them() {
+    // Each motion's machine X as `rs274 -g` makes it (its program X plus the offsets it sets).
+    let src = "G21 G90\nG0 X1 Y0 Z0\n#5221 = 10\nG0 X2\nG54\nG0 X3\nG10 L20 P0 X0\nG0 X1\nG92 X5\nG0 X6\nG92.2\nG0 X6\nG92.3\nG0 X6\nG52 X1\nG0 X6\nG28.1\nG0 X0\nG28 X2\nM2\n";
+    let (text, diags) = expand(src, &Options::default(), &|_| None);
+    assert!(!has_errors(&diags), "{diags:?}");
+    let xs: Vec<f64> = ours(&text.expect("expanded")).expect("motions").iter().skip(1).map(|p| p[0]).collect();
+    assert_eq!(xs, [1.0, 2.0, 3.0, 4.0, 5.0, 9.0, 5.0, 10.0, 4.0, 6.0, 10.0]);
+}

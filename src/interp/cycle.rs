@@ -17,6 +17,10 @@ use crate::syntax::codes::{self, G81, G82, G83, G85, G89, G99, GGroup};
 /// LinuxCNC's G83 rapid back down to above the last depth: 0.010 inch (0.254 mm).
 const G83_RAPID_DELTA_MM: f64 = 0.254;
 
+/// The most moves one cycle block may make (a bound on its memory, like `max_iterations`'s
+/// on loops).
+const MAX_STEPS: usize = 100_000;
+
 /// The words a canned cycle keeps between blocks (as written, program units).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Sticky {
@@ -130,7 +134,6 @@ impl Interp<'_> {
         let retract_r = self.return_mode() == Some(G99) || self.return_mode().is_none();
         let clear = if retract_r { r } else { old_cc };
         let mut current = old_cc;
-        let bound = self.options.max_iterations.unwrap_or(super::lang::DEFAULT_MAX_ITERATIONS);
         for _ in 0..repeats {
             at = [at[0] + inc[0], at[1] + inc[1]];
             let p = |z: f64| [at[0], at[1], z];
@@ -147,9 +150,9 @@ impl Interp<'_> {
                         steps.push(Step::Rapid(p(r)));
                         steps.push(Step::Rapid(p(depth + G83_RAPID_DELTA_MM)));
                         depth -= delta;
-                        if steps.len() as u64 > 3 * bound {
-                            return Err(Diagnostic::error(span, format!("G83 makes more than {bound} pecks"))
-                                .with_hint("a larger Q, or raise the profile's max_iterations"));
+                        if steps.len() > MAX_STEPS {
+                            return Err(Diagnostic::error(span, format!("G83 makes more than {MAX_STEPS} moves"))
+                                .with_hint("a larger peck depth Q"));
                         }
                     }
                     steps.push(Step::Feed(p(bottom)));
@@ -174,9 +177,9 @@ impl Interp<'_> {
                 }
             }
             current = clear;
-            if steps.len() as u64 > 8 * bound {
-                return Err(Diagnostic::error(span, format!("{name} repeats more than {bound} times"))
-                    .with_hint("raise the profile's max_iterations"));
+            if steps.len() > MAX_STEPS {
+                return Err(Diagnostic::error(span, format!("{name} makes more than {MAX_STEPS} moves"))
+                    .with_hint("fewer repeats (L)"));
             }
         }
         self.check_known(b.span, [true; AXES]);

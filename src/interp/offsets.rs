@@ -56,7 +56,7 @@ impl ToolTable {
                 let word = &text[w0..k];
                 let span = Span::new(start + w0, start + k);
                 let letter = word.as_bytes()[0].to_ascii_uppercase();
-                let Ok(v) = word[1..].parse::<f64>() else {
+                let Some(Ok(v)) = word.get(1..).filter(|_| letter.is_ascii_alphabetic()).map(str::parse::<f64>) else {
                     return Err(Diagnostic::error(
                         span,
                         format!("tool table word '{word}' is not a letter and a number"),
@@ -100,6 +100,10 @@ pub struct Offsets {
     params: Vec<f64>,
     /// The coordinate system in force: 1 (G54) ... 9 (G59.3).
     pub system: usize,
+    /// Its origin as applied: read from the parameters when another system is selected and set
+    /// by G10 (an assignment to a parameter takes effect when its system is selected, as in
+    /// LinuxCNC).
+    pub(super) origin_now: [f64; AXES],
     /// The G92/G52 offset applied now (zero after G92.1 and G92.2).
     pub g92: [f64; AXES],
     /// The tool length offset in force.
@@ -110,7 +114,14 @@ pub struct Offsets {
 
 impl Default for Offsets {
     fn default() -> Self {
-        Offsets { params: vec![0.0; LAST - FIRST + 1], system: 1, g92: [0.0; AXES], tool: [0.0; AXES], dirty: false }
+        Offsets {
+            params: vec![0.0; LAST - FIRST + 1],
+            system: 1,
+            origin_now: [0.0; AXES],
+            g92: [0.0; AXES],
+            tool: [0.0; AXES],
+            dirty: false,
+        }
     }
 }
 
@@ -136,8 +147,13 @@ impl Offsets {
 
     /// Machine = program + this.
     pub fn total(&self) -> [f64; AXES] {
-        let o = self.origin(self.system);
-        std::array::from_fn(|a| o[a] + self.g92[a] + self.tool[a])
+        std::array::from_fn(|a| self.origin_now[a] + self.g92[a] + self.tool[a])
+    }
+
+    /// G54 ... G59.3: system `k` (1..9) in force, its origin read from the parameters.
+    pub fn select(&mut self, k: usize) {
+        self.system = k;
+        self.origin_now = self.origin(k);
     }
 
     /// The rotation of coordinate system `k` (its R word), degrees.
@@ -147,6 +163,9 @@ impl Offsets {
 
     pub fn set_origin(&mut self, k: usize, a: usize, v: f64) {
         self.set(5221 + 20 * (k - 1) + a, v);
+        if k == self.system {
+            self.origin_now[a] = v;
+        }
         self.dirty = true;
     }
 
@@ -336,7 +355,7 @@ impl Interp<'_> {
                 .with_hint("give the profile a tool_table (LinuxCNC's .tbl format)"));
             };
             let mut entry = table.tools.get(&tool).copied().unwrap_or([0.0; AXES]);
-            let origin = self.off.origin(self.off.system);
+            let origin = self.off.origin_now;
             for (a, &letter) in AXIS_LETTERS.iter().enumerate() {
                 if let Some(v) = self.mm(w, letter) {
                     // L10: the offset that makes the current point read `v` with the tool.
@@ -356,7 +375,7 @@ impl Interp<'_> {
                 .with_hint("rotate the part in the CAM program instead"));
         }
         let k = if p.value == 0.0 { self.off.system } else { p.value as usize };
-        let cur = self.off.origin(self.off.system);
+        let cur = self.off.origin_now;
         let mut origin = self.off.origin(k);
         for (a, &letter) in AXIS_LETTERS.iter().enumerate() {
             if let Some(v) = self.mm(w, letter) {
@@ -464,13 +483,18 @@ mod tests {
         let mut o = Offsets::default();
         o.set_origin(2, 0, 10.0);
         assert_eq!(o.get(5241), 10.0);
-        o.system = 2;
+        o.select(2);
         o.set_g92([1.0, 0.0, 0.0]);
         assert_eq!(o.total(), [11.0, 0.0, 0.0]);
         o.clear_g92(true);
         assert_eq!((o.get(5211), o.get(5210)), (1.0, 0.0));
         o.restore_g92();
         assert_eq!(o.g92[0], 1.0);
+        // An assignment takes effect when its system is selected.
+        o.set(5241, 20.0);
+        assert_eq!(o.total()[0], 11.0);
+        o.select(2);
+        assert_eq!(o.total()[0], 21.0);
         assert_eq!(system_of(593), 9);
         assert_eq!(system_of(550), 2);
     }

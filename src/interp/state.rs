@@ -418,9 +418,11 @@ impl<'a> Interp<'a> {
                     e.stop = true;
                 }
                 self.modal[group as usize] = Some(c);
-                if group == GGroup::CoordSystem && offsets::system_of(c) != self.off.system {
-                    let k = offsets::system_of(c);
-                    self.shift(|o| o.system = k);
+                // Selecting another system reads its origin from the parameters (the one in
+                // force again: nothing, as in LinuxCNC).
+                let k = offsets::system_of(c);
+                if group == GGroup::CoordSystem && k != self.off.system {
+                    self.shift(|o| o.select(k));
                 }
             }
         }

@@ -39,7 +39,9 @@ impl Interp<'_> {
 /// others with the comments.
 fn kept_words(b: &Block, text: &str, stops: bool) -> String {
     let base = b.span.start;
-    let word_text = |s: crate::diag::Span| text.get(s.start - base..s.end - base).unwrap_or("").to_string();
+    let word_text = |s: crate::diag::Span| {
+        text.get(s.start.saturating_sub(base)..s.end.saturating_sub(base)).unwrap_or("").to_string()
+    };
     let g = |group: GGroup| {
         b.words.iter().any(|w| w.letter == b'G' && w.code().and_then(codes::g_code).is_some_and(|(g, _)| g == group))
     };
