@@ -523,8 +523,9 @@ fn our_canon(t: &Toolpath) -> Vec<Canon> {
 
 /// LinuxCNC's cases that the front end accepts but does not yet interpret as LinuxCNC does.
 const NOT_COMPARED: &[(&str, &str)] = &[
-    ("g10/g10-with-g92/", "work offsets (G10 L2, G92, G55-G59.3) are not tracked: positions are program coordinates"),
-    ("unit-conversion/", "rotary positions (#5423-#5425) and the offset parameters G10 L2 and G92 set are not tracked"),
+    ("g10/g10-with-g92/", "rotated coordinate systems (G10 L2 R) are refused"),
+    // Offset parameters are kept in machine units: that test's machine is in inches, ours in mm.
+    ("unit-conversion/", "offset parameters in the test machine's inches (ours: mm), rotary positions not tracked"),
 ];
 
 /// The MESSAGE calls of a canon log, in order.

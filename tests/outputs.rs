@@ -60,6 +60,46 @@ fn a_non_utf8_program_is_located() {
         stderr.starts_with(&format!("{}:2:11: error: not UTF-8 text: byte 0xE9 is not valid UTF-8", file.display())),
         "{stderr}"
     );
+    // Binary input: the first bad byte, whichever it is.
+    let file = dir.join("binary.nc");
+    std::fs::write(&file, b"G21\nG0 X1\n\x7fELF\x00\x02\xff\n").unwrap();
+    let run = Command::new(BIN).arg("check").arg(&file).output().unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.starts_with(&format!("{}:3:5: error: binary input: byte 0x00 (NUL)", file.display())), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `expand` writes its output whole or not at all, and reads the profile's tool table
+/// (relative to the profile) for G43.
+#[test]
+fn expand_reads_the_tool_table_and_writes_whole_or_nothing() {
+    let dir = std::env::temp_dir().join(format!("gcode-reshape-expand-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let profile = std::fs::read_to_string(format!("{ROOT}/machines/paper-test1.toml")).unwrap();
+    let profile = profile.replacen("\n", "\ntool_table = \"tools.tbl\"\n", 1);
+    std::fs::write(dir.join("m.toml"), profile).unwrap();
+    std::fs::write(dir.join("tools.tbl"), "T1 P1 Z10.5 ;probe\n").unwrap();
+    std::fs::write(dir.join("p.ngc"), "G21 G90\nG0 X0 Y0 Z0\nT1 M6\nG43 H1\nG0 Z5\nM30\n").unwrap();
+    let out = dir.join("out.ngc");
+    std::fs::write(&out, "old").unwrap();
+    // Without the table: refused, and the old output stays.
+    let run = Command::new(BIN).arg("expand").arg(dir.join("p.ngc")).arg("-o").arg(&out).output().unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("p.ngc:4:1: error: G43 needs the tool table"));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+    let run = Command::new(BIN)
+        .arg("expand")
+        .arg(dir.join("p.ngc"))
+        .arg("--machine")
+        .arg(dir.join("m.toml"))
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text, "G21 G90 G94\nG0 X0.000000 Y0.000000 Z0.000000\nT1 M6\nG0 Z15.500000\nM30\n");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

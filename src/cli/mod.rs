@@ -77,23 +77,32 @@ pub fn file_error(file: &Path, message: impl std::fmt::Display) -> Failed {
     Failed
 }
 
-/// Reads a whole text file.
+/// Reads a whole text file. Binary input is refused at its first bad byte, located like
+/// every other diagnostic: a byte that is not UTF-8, or a NUL (a G-code text never holds one).
 pub fn read_text(path: &Path) -> Result<String, Failed> {
     let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| {
-        // Located like every other diagnostic: the line and column of the first bad byte.
-        let bytes = e.as_bytes();
-        let at = e.utf8_error().valid_up_to();
-        let good = std::str::from_utf8(&bytes[..at]).unwrap_or_default();
+    let located = |at: usize, what: String, hint: &str| {
+        let good = String::from_utf8_lossy(&bytes[..at]);
         let line = good.matches('\n').count() + 1;
         let col = good.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        eprintln!(
-            "{}:{line}:{col}: error: not UTF-8 text: byte 0x{:02X} is not valid UTF-8\n  = hint: save the program as \
-             UTF-8 (or ASCII); a Latin-1 accent in a comment is the usual cause",
-            path.display(),
-            bytes[at]
-        );
+        eprintln!("{}:{line}:{col}: error: {what}\n  = hint: {hint}", path.display());
         Failed
+    };
+    let bad_utf8 = std::str::from_utf8(&bytes).err().map(|e| e.valid_up_to());
+    if let Some(at) = bytes.iter().position(|&b| b == 0).filter(|&nul| bad_utf8.is_none_or(|u| nul < u)) {
+        return Err(located(
+            at,
+            "binary input: byte 0x00 (NUL) in a program text".into(),
+            "this is not a G-code text file",
+        ));
+    }
+    String::from_utf8(bytes.clone()).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        located(
+            at,
+            format!("not UTF-8 text: byte 0x{:02X} is not valid UTF-8", bytes[at]),
+            "save the program as UTF-8 (or ASCII); a Latin-1 accent in a comment is the usual cause",
+        )
     })
 }
 

@@ -25,7 +25,7 @@ pub fn write(trace: &[Traced]) -> String {
                 w.out.push_str(text);
                 w.out.push('\n');
             }
-            Traced::Motion(m) => w.motion(m),
+            Traced::Motion(m, named) => w.motion(m, *named),
         }
     }
     w.out
@@ -53,12 +53,13 @@ impl Writer {
         push_fixed(&mut self.out, digits(x), DECIMALS);
     }
 
-    /// The axis words to an end point: the axes it moves, and those never written yet.
-    fn axes(&mut self, start: Vec3, end: Vec3, all_moved: bool) {
+    /// The axis words to an end point: the axes it moves, and those its block names
+    /// (`named`) where the output has not put them there yet.
+    fn axes(&mut self, start: Vec3, end: Vec3, named: [bool; AXES]) {
         for a in 0..AXES {
             let moved = digits(start[a]) != digits(end[a]);
             let written = self.at[a].map(digits);
-            if (moved || all_moved || written.is_none()) && written != Some(digits(end[a])) {
+            if (moved || named[a]) && written != Some(digits(end[a])) {
                 self.num(AXIS_NAMES[a], end[a]);
                 self.at[a] = Some(end[a]);
             }
@@ -92,12 +93,12 @@ impl Writer {
         }
     }
 
-    fn motion(&mut self, m: &Move) {
+    fn motion(&mut self, m: &Move, named: [bool; AXES]) {
         let (start, end) = (m.curve.start_point(), m.curve.end_point());
         if m.feed == Feed::Rapid {
             let before = self.out.len();
             self.out.push_str("G0");
-            self.axes(start, end, false);
+            self.axes(start, end, named);
             if self.out.len() == before + 2 {
                 self.out.truncate(before);
             } else {
@@ -109,7 +110,7 @@ impl Writer {
         match &m.curve {
             Curve::Line(_) => {
                 self.out.push_str("G1");
-                self.axes(start, end, false);
+                self.axes(start, end, named);
             }
             Curve::Arc(a) => {
                 let (u, v, _) = a.plane.axes();
@@ -119,7 +120,9 @@ impl Writer {
                     Plane::YZ => "G19",
                 });
                 self.out.push_str(if a.sweep < 0.0 { " G2" } else { " G3" });
-                self.axes(start, end, true);
+                let mut plane_axes = named;
+                (plane_axes[u], plane_axes[v]) = (true, true);
+                self.axes(start, end, plane_axes);
                 let centre = [a.center[0] - start[u], a.center[1] - start[v]];
                 for (axis, c) in [(u, centre[0]), (v, centre[1])] {
                     self.num(['I', 'J', 'K'][axis], c);
@@ -154,7 +157,7 @@ impl Writer {
                 self.num('P', c2.x);
                 self.num('Q', c2.y);
             }
-            self.axes(start, end, true);
+            self.axes(start, end, [true, true, false]);
             if let Some(f) = f {
                 self.num('F', f);
             }

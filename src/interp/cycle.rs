@@ -220,7 +220,7 @@ impl Interp<'_> {
                     if to == self.pos {
                         continue;
                     }
-                    self.trace_move(&mv);
+                    self.trace_move(&mv, [false; crate::AXES]);
                     if mv.feed == Feed::Rapid {
                         self.cycle_rapid(b, mv);
                     } else {

@@ -92,8 +92,9 @@ pub enum Traced {
     /// What of a block is neither motion nor offsets, units or modes the trace resolves: its
     /// M, S, T, G4 and plane words and its comments (messages with their values).
     Block { text: String, line: u32 },
-    /// A motion in absolute machine coordinates, mm (a rapid has `Feed::Rapid`).
-    Motion(Move),
+    /// A motion in absolute machine coordinates, mm (a rapid has `Feed::Rapid`), and the axes
+    /// its block names.
+    Motion(Move, [bool; crate::AXES]),
 }
 
 #[derive(Clone, Debug, PartialEq)]

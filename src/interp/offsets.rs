@@ -421,23 +421,24 @@ impl Interp<'_> {
 
     /// Records a straight move from `from` to `to` (program coordinates) for `expand`.
     pub(super) fn trace_line(&mut self, from: [f64; AXES], to: [f64; AXES], feed: Feed, w: &Words) {
-        if !self.options.trace || from == to {
+        if !self.options.trace {
             return;
         }
         let (span, line) = (w.block_span(), w.block_line());
         let mv = Move { curve: Curve::Line(Line { p0: Vec3::from(from), p1: Vec3::from(to) }), feed, line, span };
-        self.trace_move(&mv);
+        self.trace_move(&mv, AXIS_LETTERS.map(|l| w.has(l)));
     }
 
-    /// Records a move (program coordinates) for `expand`, in machine coordinates.
-    pub(super) fn trace_move(&mut self, mv: &Move) {
+    /// Records a move (program coordinates) for `expand`, in machine coordinates; `named`: the
+    /// axes its block names (written even where they do not move: a first positioning move).
+    pub(super) fn trace_move(&mut self, mv: &Move, named: [bool; AXES]) {
         if !self.options.trace {
             return;
         }
         let t = Vec3::from(self.off.total());
         let mut mv = mv.clone();
         mv.curve = translated(&mv.curve, t);
-        self.trace.push(Traced::Motion(mv));
+        self.trace.push(Traced::Motion(mv, named));
     }
 }
 

@@ -25,7 +25,7 @@ impl Interp<'_> {
         }
         let spans = e.motion_spans.sorted();
         if let Some(mv) = e.mv.as_ref().filter(|m| m.feed != super::Feed::Rapid).cloned() {
-            self.trace_move(&mv);
+            self.trace_move(&mv, [false; crate::AXES]);
         }
         let Some(mv) = e.mv.take() else {
             if e.stop || e.stop_after {
