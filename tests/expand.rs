@@ -265,3 +265,22 @@ fn offsets_as_rs274_sets_them() {
     let xs: Vec<f64> = ours(&text.expect("expanded")).expect("motions").iter().skip(1).map(|p| p[0]).collect();
     assert_eq!(xs, [1.0, 2.0, 3.0, 4.0, 5.0, 9.0, 5.0, 10.0, 4.0, 6.0, 10.0]);
 }
+
+#[test]
+fn the_offset_parameters_read_as_rs274_sets_them() {
+    // rs274's stand-alone machine is in inches (5 mm reads 0.196850 there); ours is in mm.
+    let src = "G21 G90\nG0 X0 Y0 Z0\nG10 L2 P2 X5\n(DEBUG, #5241)\nG55\n(DEBUG, #5220 #<_coord_system>)\nG92 X1\n(DEBUG, #5211 #5210)\n#5161 = 7\nG28\n(DEBUG, #<_x> #5420)\nG92.1\n(DEBUG, #5211 #5210)\nM2\n";
+    let (text, diags) = expand(src, &Options::default(), &|_| None);
+    assert!(!has_errors(&diags), "{diags:?}");
+    let debug: Vec<&str> = text.as_deref().unwrap_or("").lines().filter(|l| l.starts_with("(DEBUG")).collect();
+    assert_eq!(
+        debug,
+        [
+            "(DEBUG, 5.000000)",
+            "(DEBUG, 2.000000 550.000000)",
+            "(DEBUG, -6.000000 1.000000)",
+            "(DEBUG, 8.000000 8.000000)",
+            "(DEBUG, 0.000000 0.000000)"
+        ]
+    );
+}
