@@ -284,3 +284,20 @@ fn the_offset_parameters_read_as_rs274_sets_them() {
         ]
     );
 }
+
+#[test]
+fn g86_stops_the_spindle_at_the_bottom_and_starts_it_again() {
+    // As rs274 -g: feed, dwell, STOP_SPINDLE_TURNING, traverse to the initial level (G98),
+    // START_SPINDLE_COUNTERCLOCKWISE.
+    let src = "G21 G90 G17\nG0 X0 Y0 Z10\nF100 S1000 M4\nG98 G86 X2 Z-1 R2 P0.5\nM2\n";
+    let (text, diags) = expand(src, &Options::default(), &|_| None);
+    assert!(!has_errors(&diags), "{diags:?}");
+    assert!(
+        text.as_deref().unwrap_or("").ends_with(
+            "S1000 M4\nG0 X2.000000\nG0 Z2.000000\nG1 Z-1.000000 F100.000000\nG4 P0.5\nM5\nG0 Z10.000000\nM4\nM2\n"
+        ),
+        "{text:?}"
+    );
+    let (_, diags) = expand("G0 X0 Y0 Z10\nF100\nG86 X2 Z-1 R2\nM2\n", &Options::default(), &|_| None);
+    assert_eq!(diags.first().map(|d| d.message.as_str()), Some("Spindle not turning in G86"));
+}

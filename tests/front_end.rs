@@ -64,9 +64,9 @@ fn is_program(p: &Path) -> bool {
 /// commands, U V W axes, E words, M98, and the G codes of canned cycles, cutter compensation,
 /// probing, threading, lathe cycles, polar coordinates, rotation, scaling, feed per rev.
 fn first_feature(src: &str) -> Option<(usize, usize)> {
-    const UNSUPPORTED_G: [u32; 25] = [
-        410, 411, 420, 421, 730, 740, 760, 840, 860, 870, 880, 330, 331, 382, 383, 384, 385, 310, 700, 710, 160, 680,
-        510, 950, 70,
+    const UNSUPPORTED_G: [u32; 24] = [
+        410, 411, 420, 421, 730, 740, 760, 840, 870, 880, 330, 331, 382, 383, 384, 385, 310, 700, 710, 160, 680, 510,
+        950, 70,
     ];
     let mut seen_words = false;
     let mut opened = false;

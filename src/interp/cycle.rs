@@ -1,7 +1,7 @@
-//! The canned cycles G81, G82, G83, G85 and G89 expanded into their moves exactly as
+//! The canned cycles G81, G82, G83, G85, G86 and G89 expanded into their moves exactly as
 //! LinuxCNC's interpreter makes them (`convert_cycle_xy` and `convert_cycle_g8x` of its
 //! interp_cycles.cc), with G98/G99 and L repeats; every move keeps the cycle block's span.
-//! G73, the tapping cycles and the boring cycles that stop or orient the spindle are refused
+//! G73, the tapping cycles and the boring cycles G87 (back boring) and G88 (manual retract) are refused
 //! by the code table (`syntax::codes`).
 
 use crate::AXES;
@@ -12,7 +12,7 @@ use super::{Event, Feed, Move, Pass, Rapids, Traced};
 use crate::diag::Diagnostic;
 use crate::geometry::{Curve, Line, Plane, Vec3};
 use crate::syntax::Block;
-use crate::syntax::codes::{self, G81, G82, G83, G85, G89, G99, GGroup};
+use crate::syntax::codes::{self, G81, G82, G83, G85, G86, G89, G99, GGroup};
 
 /// LinuxCNC's G83 rapid back down to above the last depth: 0.010 inch (0.254 mm).
 const G83_RAPID_DELTA_MM: f64 = 0.254;
@@ -35,7 +35,7 @@ pub struct Sticky {
 
 /// The canned cycles this interpreter expands.
 pub(super) fn is_cycle(code: u32) -> bool {
-    matches!(code, G81 | G82 | G83 | G85 | G89)
+    matches!(code, G81 | G82 | G83 | G85 | G86 | G89)
 }
 
 /// One move of an expanded cycle (program coordinates, mm).
@@ -43,6 +43,8 @@ enum Step {
     Rapid([f64; AXES]),
     Feed([f64; AXES]),
     Dwell(f64),
+    /// A block of the spindle's (G86 stops it at the bottom and starts it again at the top).
+    Spindle(&'static str),
 }
 
 impl Interp<'_> {
@@ -83,6 +85,15 @@ impl Interp<'_> {
             None => 1,
             Some(l) if l.value >= 0.0 && l.value.fract() == 0.0 && l.value <= 1e6 => l.value as u64,
             Some(l) => return Err(Diagnostic::error(l.span, "L word of a canned cycle must be a whole number >= 0")),
+        };
+        let spindle = match (motion, self.spindle) {
+            (G86, Some(3)) => Some("M3"),
+            (G86, Some(_)) => Some("M4"),
+            (G86, None) => {
+                return Err(Diagnostic::error(span, "Spindle not turning in G86")
+                    .with_hint("start the spindle (M3 or M4) before the cycle"));
+            }
+            _ => None,
         };
         let dwell = match motion {
             G82 | G89 => match self.cycle.p {
@@ -163,6 +174,15 @@ impl Interp<'_> {
                     steps.push(Step::Feed(p(r)));
                     steps.push(Step::Rapid(p(clear)));
                 }
+                G86 => {
+                    steps.push(Step::Feed(p(bottom)));
+                    if let Some(d) = self.cycle.p.filter(|&d| d > 0.0) {
+                        steps.push(Step::Dwell(d));
+                    }
+                    steps.push(Step::Spindle("M5"));
+                    steps.push(Step::Rapid(p(clear)));
+                    steps.push(Step::Spindle(spindle.unwrap_or("M3")));
+                }
                 G89 => {
                     steps.push(Step::Feed(p(bottom)));
                     steps.push(Step::Dwell(dwell.unwrap_or(0.0)));
@@ -205,6 +225,13 @@ impl Interp<'_> {
     pub(super) fn cycle_moves(&mut self, b: &Block, moves: Vec<CycleMove>) {
         for m in moves {
             match m {
+                CycleMove::Spindle(text) => {
+                    self.close_section();
+                    if self.options.trace {
+                        self.trace.push(Traced::Block { text: text.to_string(), line: b.line });
+                    }
+                    self.items.push(super::Item::Pass(Pass { text: text.to_string(), line: b.line }));
+                }
                 CycleMove::Dwell(s) => {
                     self.close_section();
                     let text = format!("G4 P{}", super::fmt_g4(s));
@@ -269,6 +296,7 @@ impl Interp<'_> {
 pub(super) enum CycleMove {
     Move(Move),
     Dwell(f64),
+    Spindle(&'static str),
 }
 
 /// The steps as moves chained from `start`: each starts where the one before ends.
@@ -278,6 +306,7 @@ fn steps_to_moves(steps: Vec<Step>, feed: Feed, b: &Block, start: [f64; AXES]) -
         .into_iter()
         .map(|s| match s {
             Step::Dwell(d) => CycleMove::Dwell(d),
+            Step::Spindle(t) => CycleMove::Spindle(t),
             Step::Rapid(p) | Step::Feed(p) => {
                 let f = if matches!(s, Step::Rapid(_)) { Feed::Rapid } else { feed };
                 let (p0, p1) = (at, Vec3::from(p));

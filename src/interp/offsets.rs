@@ -245,7 +245,7 @@ impl Interp<'_> {
         w.get(l).map(|x| x.value * self.scale())
     }
 
-    /// T selects, M6 loads, M61 Q sets the loaded tool.
+    /// T selects, M6 loads, M61 Q sets the loaded tool; M3, M4, M5 the spindle's direction.
     pub(super) fn track_tools(&mut self, w: &Words) {
         let whole = |v: f64| v >= 0.0 && v.fract() == 0.0;
         if let Some(t) = w.get(b'T').filter(|t| whole(t.value)) {
@@ -256,6 +256,13 @@ impl Interp<'_> {
         }
         if let Some(q) = w.get(b'Q').filter(|q| whole(q.value) && w.has_m(&[61])) {
             self.tool_loaded = q.value as u32;
+        }
+        for (m, _) in w.ms() {
+            match m {
+                3 | 4 => self.spindle = Some(m),
+                5 => self.spindle = None,
+                _ => {}
+            }
         }
     }
 

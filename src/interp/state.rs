@@ -61,6 +61,8 @@ pub struct Interp<'a> {
     pub(super) tool_loaded: u32,
     /// A G43 without a tool table: the tool offset is not known (machine Z is not known).
     pub(super) tool_unknown: bool,
+    /// The spindle's direction (M3 or M4; `None` stopped), which G86 restarts.
+    pub(super) spindle: Option<u32>,
     /// The canned cycle's sticky words (`cycle.rs`).
     pub(super) cycle: super::cycle::Sticky,
     /// With `Options::trace`: the program as understood (`Toolpath::trace`).
@@ -130,6 +132,7 @@ impl<'a> Interp<'a> {
             tool_selected: None,
             tool_loaded: 0,
             tool_unknown: false,
+            spindle: None,
             cycle: Default::default(),
             trace: Vec::new(),
         }
@@ -288,7 +291,7 @@ impl<'a> Interp<'a> {
             return err(b'H', "G code");
         }
         let nurbs = matches!(motion, Some(G5_2 | G6_2));
-        let cycle = matches!(motion, Some(G81 | G82 | G83 | G85 | G89));
+        let cycle = motion.is_some_and(super::cycle::is_cycle);
         if w.has(b'L') && !(non_modal == Some(G10) || motion == Some(G5_2) || cycle || w.has_m(&[66])) {
             return err(b'L', "G code");
         }
@@ -296,7 +299,7 @@ impl<'a> Interp<'a> {
             || path == Some(G64)
             || arc
             || nurbs
-            || matches!(motion, Some(G5 | G82 | G89));
+            || matches!(motion, Some(G5 | G82 | G86 | G89));
         if w.has(b'P') && !p_users && !any_m {
             return err(b'P', "G code");
         }

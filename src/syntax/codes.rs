@@ -114,6 +114,7 @@ pub const G81: u32 = 810;
 pub const G82: u32 = 820;
 pub const G83: u32 = 830;
 pub const G85: u32 = 850;
+pub const G86: u32 = 860;
 pub const G89: u32 = 890;
 pub const G90_1: u32 = 901;
 pub const G91: u32 = 910;
@@ -136,10 +137,10 @@ pub fn g_code(code: u32) -> Option<(GGroup, Support)> {
         53 => (NurbsEnd, s),
         330 | 331 => (Motion, Unsupported("spindle-synchronized motion (threading)")),
         382..=385 | 310 => (Motion, Unsupported("probing")),
-        810 | 820 | 830 | 850 | 890 => (Motion, s),
+        810 | 820 | 830 | 850 | 860 | 890 => (Motion, s),
         730 => (Motion, Unsupported("chip-break peck drilling")),
         740 | 840 | 841 => (Motion, Unsupported("tapping cycles (spindle-synchronised)")),
-        860 | 870 | 880 | 881 => (Motion, Unsupported("boring cycles that stop or orient the spindle")),
+        870 | 880 | 881 => (Motion, Unsupported("back boring and manual-retract boring cycles")),
         760 => (Motion, Unsupported("the threading cycle")),
         700 | 710 | 711 | 712 | 720 | 721 | 722 => (Motion, Unsupported("lathe cycles")),
         40 | 100 | 280 | 281 | 300 | 301 | 520 | 530 | 920 | 921 | 922 | 923 => (NonModal, s),
