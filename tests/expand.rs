@@ -183,10 +183,13 @@ fn expand_moves_as_rs274_does() {
     std::fs::write(&tbl, inch).expect("tool table");
     let mut all = Vec::new();
     files(&root, &mut all);
+    // The samples too (samples/drill-offsets.nc: G10 L2, G55, G81 with L in G91, G83).
+    files(&Path::new(ROOT).join("samples"), &mut all);
     let (mut compared, mut motions, mut failures) = (0, 0, Vec::new());
     for p in all.iter().filter(|p| p.extension().is_some_and(|e| e == "ngc" || e == "nc")) {
         let name = p.to_string_lossy();
         if name.contains("/interp/bad/")
+            || name.contains("samples/err/")
             || NOT_COMPARED.iter().any(|n| name.contains(n.0))
             || SUBROUTINE_FILES.iter().any(|n| name.contains(n))
         {

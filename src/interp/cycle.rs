@@ -83,8 +83,9 @@ impl Interp<'_> {
         };
         let repeats = match w.get(b'L') {
             None => 1,
-            Some(l) if l.value >= 0.0 && l.value.fract() == 0.0 && l.value <= 1e6 => l.value as u64,
-            Some(l) => return Err(Diagnostic::error(l.span, "L word of a canned cycle must be a whole number >= 0")),
+            Some(l) if l.value >= 1.0 && l.value.fract() == 0.0 && l.value <= 1e6 => l.value as u64,
+            Some(l) if l.value == 0.0 => return Err(Diagnostic::error(l.span, "Cannot do zero repeats of cycle")),
+            Some(l) => return Err(Diagnostic::error(l.span, "L word of a canned cycle must be a whole number >= 1")),
         };
         let spindle = match (motion, self.spindle) {
             (G86, Some(3)) => Some("M3"),
@@ -136,20 +137,24 @@ impl Interp<'_> {
             )
             .with_hint("R must be at or above Z"));
         }
+        // LinuxCNC 2.9: below the R plane, straight up to it first; the first repeat goes to the
+        // hole at the current Z where that is above R, every other at the clear plane.
         let mut steps = Vec::new();
         let mut old_cc = old_z;
+        let mut current = self.pos[2];
         if old_cc < r {
             steps.push(Step::Rapid([self.pos[0], self.pos[1], r]));
             old_cc = r;
+            current = r;
         }
         let retract_r = self.return_mode() == Some(G99) || self.return_mode().is_none();
         let clear = if retract_r { r } else { old_cc };
-        let mut current = old_cc;
-        for _ in 0..repeats {
+        for repeat in 0..repeats {
             at = [at[0] + inc[0], at[1] + inc[1]];
             let p = |z: f64| [at[0], at[1], z];
-            steps.push(Step::Rapid(p(current)));
-            if old_cc != r {
+            let level = if repeat == 0 && current > r { current } else { clear };
+            steps.push(Step::Rapid(p(level)));
+            if level > r {
                 steps.push(Step::Rapid(p(r)));
             }
             match motion {
@@ -196,7 +201,6 @@ impl Interp<'_> {
                     steps.push(Step::Rapid(p(clear)));
                 }
             }
-            current = clear;
             if steps.len() > MAX_STEPS {
                 return Err(Diagnostic::error(span, format!("{name} makes more than {MAX_STEPS} moves"))
                     .with_hint("fewer repeats (L)"));
