@@ -151,8 +151,11 @@ impl Interp<'_> {
                 .map(|a| format!("{}={}", AXIS_LETTERS[a] as char, self.pos[a] / self.scale()))
                 .collect();
             self.diags.push(
-                Diagnostic::warning(span, format!("feed move from a position the program has not set (assumed {})", names.join(" ")))
-                    .with_hint("program a G0 to the start point first; work and tool offsets, G28 and G53 leave the position unknown"),
+                Diagnostic::warning(
+                    span,
+                    format!("feed move from a position the program has not set (assumed {})", names.join(" ")),
+                )
+                .with_hint("program a G0 to the start point first; a G43 without a tool table leaves Z unknown"),
             );
         }
         for (known, moved) in self.known.iter_mut().zip(moved) {
