@@ -124,6 +124,20 @@ fn tools() -> Options {
     Options { tools: Some(std::sync::Arc::new(table)), ..Options::default() }
 }
 
+/// Where two lists of end points differ (rs274 prints 4 decimals in the program's units: an
+/// inch's is 2.5 um).
+fn differ(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<Option<usize>, String> {
+    if a.len() != b.len() {
+        return Err(format!("{} motions, rs274 {}", a.len(), b.len()));
+    }
+    for (k, (p, q)) in a.iter().zip(b).enumerate() {
+        if (0..3).any(|i| (p[i] - q[i]).abs() > 2e-3 * q[i].abs().max(1.0)) {
+            return Err(format!("motion {k}: ours {p:?}, rs274 {q:?}"));
+        }
+    }
+    Ok(None)
+}
+
 /// Ok(None): not compared (expand refuses it, or it makes what the comparison does not read).
 fn compare(path: &Path, tbl: &Path) -> Result<Option<usize>, String> {
     let Ok(src) = std::fs::read_to_string(path) else { return Ok(None) };
@@ -131,22 +145,23 @@ fn compare(path: &Path, tbl: &Path) -> Result<Option<usize>, String> {
     let subs = |name: &str| std::fs::read_to_string(dir.join(format!("{name}.ngc"))).ok();
     let (text, _) = expand(&src, &tools(), &subs);
     let Some(text) = text else { return Ok(None) };
-    let out = Command::new(RS274).arg("-t").arg(tbl).arg("-g").arg(path).current_dir(dir).output();
-    let out = out.map_err(|e| e.to_string())?;
-    let canon = String::from_utf8_lossy(&out.stdout);
-    if !out.status.success() {
-        return Ok(None);
-    }
-    let (Some(a), Some(b)) = (ours(&text), theirs(&canon)) else { return Ok(None) };
-    if a.len() != b.len() {
-        return Err(format!("{} motions, rs274 {}", a.len(), b.len()));
-    }
-    for (k, (p, q)) in a.iter().zip(&b).enumerate() {
-        // rs274 prints 4 decimals in the program's units (an inch's is 2.5 um).
-        if (0..3).any(|i| (p[i] - q[i]).abs() > 2e-3 * q[i].abs().max(1.0)) {
-            return Err(format!("motion {k}: ours {p:?}, rs274 {q:?}"));
+    let Some(a) = ours(&text) else { return Ok(None) };
+    // rs274 keeps its tool table in shared memory, which an rs274 run at the same time (another
+    // test, another user) may replace: a difference is run again before it counts.
+    let mut verdict = Ok(None);
+    for _ in 0..3 {
+        let out = Command::new(RS274).arg("-t").arg(tbl).arg("-g").arg(path).current_dir(dir).output();
+        let out = out.map_err(|e| e.to_string())?;
+        if !out.status.success() {
+            return Ok(None);
+        }
+        let Some(b) = theirs(&String::from_utf8_lossy(&out.stdout)) else { return Ok(None) };
+        verdict = differ(&a, &b);
+        if verdict.is_ok() {
+            break;
         }
     }
+    verdict?;
     // The output is itself a program the front end accepts.
     let (_, diags) = front_end(&text, &Options::default(), &|_| None);
     if has_errors(&diags) {

@@ -29,7 +29,7 @@ struct JobReport {
 
 pub fn run(dir: &Path, args: &PostArgs, output: &Path, jobs: Option<usize>) -> CmdResult {
     let (_, profile) = super::load_profile(&args.machine)?;
-    let options = super::post_options(args, &profile);
+    let options = super::post_options(args, &profile)?;
     let mut files = Vec::new();
     collect_programs(dir, dir, &mut files).map_err(|e| file_error(dir, format!("cannot read the folder: {e}")))?;
     files.sort();

@@ -19,7 +19,7 @@ pub fn job(input: &Path, args: &PostArgs, output: &Path) -> CmdResult {
     let Some(name) = output.file_name().and_then(|n| n.to_str()).filter(|_| output.as_os_str() != "-") else {
         return Err(file_error(output, "the job's program needs a file name (its streams are written beside it)"));
     };
-    let mut options = post_options(args, &profile);
+    let mut options = post_options(args, &profile)?;
     options.subs = gcode_reshape::interp::lang::SubFiles::gather(&src, &super::sub_files(input));
     let mut bar = MotionProgress::new("linuxcnc").hidden(args.quiet);
     let result = linuxcnc::post_job(&src, &profile, &options, name, &mut |done, total| bar.update(done, total));

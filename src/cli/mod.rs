@@ -140,20 +140,31 @@ pub fn read_options(machine: Option<&Path>, dialect: Option<crate::DialectArg>) 
         (None, Some(p)) => p.dialect,
         (None, None) => Dialect::default(),
     };
-    let mut options =
-        Options { dialect, max_iterations: profile.as_ref().and_then(|p| p.max_iterations), ..Options::default() };
-    if let (Some(path), Some(table)) = (machine, profile.as_ref().and_then(|p| p.tool_table.as_ref())) {
-        let file = path.parent().unwrap_or(Path::new("")).join(table);
-        let text = read_text(&file)?;
-        match ToolTable::parse(&text) {
-            Ok(t) => options.tools = Some(std::sync::Arc::new(t)),
-            Err(d) => {
-                print_diags(&file, &text, &[d]);
-                return Err(Failed);
-            }
+    let tools = match (machine, &profile) {
+        (Some(path), Some(p)) => tool_table(path, p)?,
+        _ => None,
+    };
+    Ok(Options {
+        dialect,
+        max_iterations: profile.as_ref().and_then(|p| p.max_iterations),
+        tools,
+        ..Options::default()
+    })
+}
+
+/// The profile's tool table (key `tool_table`, relative to the profile at `machine`), read and
+/// parsed; `None` without the key.
+pub fn tool_table(machine: &Path, profile: &Profile) -> Result<Option<std::sync::Arc<ToolTable>>, Failed> {
+    let Some(table) = &profile.tool_table else { return Ok(None) };
+    let file = machine.parent().unwrap_or(Path::new("")).join(table);
+    let text = read_text(&file)?;
+    match ToolTable::parse(&text) {
+        Ok(t) => Ok(Some(std::sync::Arc::new(t))),
+        Err(d) => {
+            print_diags(&file, &text, &[d]);
+            Err(Failed)
         }
     }
-    Ok(options)
 }
 
 /// Writes `content` to `path` whole or not at all: a temporary file beside it, then a rename.
@@ -228,14 +239,15 @@ fn is_special(path: &Path) -> bool {
 
 /// The library's options for `post` from the command line (shared by `post` and `batch`, so
 /// that a batch job writes the same bytes as a single run).
-pub fn post_options(args: &PostArgs, profile: &Profile) -> PostOptions {
-    PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape, profile) }
+pub fn post_options(args: &PostArgs, profile: &Profile) -> Result<PostOptions, Failed> {
+    Ok(PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape, &args.machine, profile)? })
 }
 
 /// The reshaping options alone (`simulate --reshape` takes these too); programs are read in
-/// the profile's dialect.
-pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
-    PostOptions {
+/// the profile's dialect, with its tool table (the profile at `machine`).
+pub fn shape_options(shape: &ShapeArgs, machine: &Path, profile: &Profile) -> Result<PostOptions, Failed> {
+    let tools = tool_table(machine, profile)?;
+    Ok(PostOptions {
         no_reshape: false,
         method: match shape.method {
             MethodArg::Exact => Method::Exact,
@@ -250,10 +262,11 @@ pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
                 RapidsArg::Dense => Rapids::Dense,
                 RapidsArg::Controller => Rapids::Controller,
             },
+            tools,
             ..Default::default()
         },
         subs: Default::default(),
-    }
+    })
 }
 
 /// A progress bar by motion time for one long job: drawn on stderr only when it is a terminal

@@ -17,7 +17,7 @@ pub fn run(input: &Path, args: &PostArgs, output: Option<&Path>) -> CmdResult {
     let (_, profile) = load_profile(&args.machine)?;
     let src = read_text(input)?;
     let report_kind = report_kind(args)?;
-    let mut options = post_options(args, &profile);
+    let mut options = post_options(args, &profile)?;
     options.subs = SubFiles::gather(&src, &sub_files(input));
     let mut bar = MotionProgress::new("post").hidden(args.quiet);
     // Each section is dropped once written; the report's figures are gathered as the job goes.

@@ -25,7 +25,7 @@ pub fn run(
     }
     let src = read_text(input)?;
     let (_, profile) = load_profile(machine)?;
-    let mut shaping = shape_options(shape, &profile);
+    let mut shaping = shape_options(shape, machine, &profile)?;
     shaping.subs = gcode_reshape::interp::lang::SubFiles::gather(&src, &super::sub_files(input));
     let options = SimulateOptions {
         reshape: reshape.then(|| shaping.clone()),
