@@ -320,3 +320,61 @@ fn steps_to_moves(steps: Vec<Step>, feed: Feed, b: &Block, start: [f64; AXES]) -
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::interp::{Options, Traced, front_end};
+
+    /// The end points of the traced motions (machine coordinates), or the first error.
+    fn check(src: &str, expected: &str) {
+        let options = Options { trace: true, ..Options::default() };
+        let (t, d) = front_end(src, &options, &|_| None);
+        let got = match d.iter().find(|d| d.is_error()) {
+            Some(e) => format!("error: {}", e.message),
+            None => t
+                .trace
+                .iter()
+                .filter_map(|s| match s {
+                    Traced::Motion(m, _) => {
+                        let p = m.curve.end_point();
+                        let kind = if m.feed == crate::interp::Feed::Rapid { "r" } else { "f" };
+                        Some(format!("{kind}{},{},{}", p.x, p.y, p.z))
+                    }
+                    Traced::Block { text, .. } if text.starts_with("G4") => Some(text.clone()),
+                    _ => None,
+                })
+                .collect::<Vec<_>>()
+                .join(" "),
+        };
+        assert_eq!(got, expected, "\n{src}");
+    }
+
+    #[test]
+    fn cycles_as_linuxcnc_makes_them() {
+        let head = "G21 G90 G17\nG0 X0 Y0 Z10\nF60\n";
+        check(&format!("{head}G81 X1 Z-1 R2\nM2\n"), "r0,0,10 r1,0,10 r1,0,2 f1,0,-1 r1,0,2");
+        check(&format!("{head}G98 G82 X1 Z-1 R2 P0.5\nM2\n"), "r0,0,10 r1,0,10 r1,0,2 f1,0,-1 G4 P0.5 r1,0,10");
+        check(&format!("{head}G98 G85 X1 Z-1 R2\nM2\n"), "r0,0,10 r1,0,10 r1,0,2 f1,0,-1 f1,0,2 r1,0,10");
+        check(&format!("{head}G98 G89 X1 Z-1 R2 P1\nM2\n"), "r0,0,10 r1,0,10 r1,0,2 f1,0,-1 G4 P1 f1,0,10");
+        // L repeats in G91: each one offset by X; R and Z from the initial level.
+        check(
+            &format!("{head}G91 G81 X1 Z-3 R-8 L2\nM2\n"),
+            "r0,0,10 r1,0,10 r1,0,2 f1,0,-1 r1,0,2 r2,0,2 f2,0,-1 r2,0,2",
+        );
+        // Below R: straight up to it first.
+        check("G21 G90\nG0 X0 Y0 Z0\nF60\nG81 X1 Z-1 R2\nM2\n", "r0,0,0 r0,0,2 r1,0,2 f1,0,-1 r1,0,2");
+    }
+
+    #[test]
+    fn refused_cycles() {
+        let head = "G21 G90 G17\nG0 X0 Y0 Z10\nF60\n";
+        check(&format!("{head}G81 X1 Z-1\nM2\n"), "error: G81 without an R word (the retract plane)");
+        check(&format!("{head}G81 X1 Z3 R2\nM2\n"), "error: G81: the R plane (2) is below the bottom Z (3)");
+        check(&format!("{head}G81 X1 Z-1 R2 L0\nM2\n"), "error: Cannot do zero repeats of cycle");
+        check(&format!("{head}G83 X1 Z-1 R2\nM2\n"), "error: G83 needs a positive Q word (the peck depth)");
+        check(&format!("{head}G82 X1 Z-1 R2\nM2\n"), "error: G82 without a P word (the dwell at the bottom, s)");
+        check(&format!("{head}G18 G81 X1 Z-1 R2\nM2\n"), "error: G81 outside the XY plane is not supported");
+        check(&format!("{head}G86 X1 Z-1 R2\nM2\n"), "error: Spindle not turning in G86");
+        check(&format!("{head}G73 X1 Z-1 R2 Q1\nM2\n"), "error: G73: chip-break peck drilling not supported");
+    }
+}
