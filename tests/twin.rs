@@ -122,14 +122,20 @@ fn errors_of_simulate() {
     // It is post's own refusal: simulate --reshape runs post.
     let d = simulate(JOB, &untrained, &options, &mut |_, _| {}).unwrap_err();
     assert_eq!(d[0].message, "axis X moves but the profile has no trained friction");
-    // A PI drive (kd = 0) is refused, not simulated unshaped as if reshaped.
+    // A PI drive (kd = 0) is reshaped by the exact method; the paper's method refuses it
+    // rather than simulate it unshaped as if reshaped.
     let mut pi = p.clone();
     for ax in pi.axes.iter_mut().flatten() {
         ax.model.kd = 0.0;
     }
-    let d = simulate(JOB, &pi, &options, &mut |_, _| {}).unwrap_err();
+    assert!(simulate(JOB, &pi, &options, &mut |_, _| {}).is_ok());
+    let paper = SimulateOptions {
+        reshape: Some(PostOptions { method: gcode_reshape::reshape::Method::Paper, ..PostOptions::default() }),
+        ..Default::default()
+    };
+    let d = simulate(JOB, &pi, &paper, &mut |_, _| {}).unwrap_err();
     assert!(
-        d[0].message.starts_with("axis X cannot be reshaped: the reshaper inverts PID position loops with kd > 0"),
+        d[0].message.starts_with("axis X cannot be reshaped: the paper's method integrates kd e'' + kp e' + ki e = u'"),
         "{}",
         d[0].message
     );

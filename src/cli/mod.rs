@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod check;
+pub mod expand;
 pub mod linuxcnc;
 pub mod post;
 pub mod simulate;
@@ -15,7 +16,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use gcode_reshape::diag::{self, Diagnostic};
-use gcode_reshape::interp::Rapids;
+use gcode_reshape::interp::{Dialect, Options, Rapids, ToolTable};
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
@@ -76,23 +77,32 @@ pub fn file_error(file: &Path, message: impl std::fmt::Display) -> Failed {
     Failed
 }
 
-/// Reads a whole text file.
+/// Reads a whole text file. Binary input is refused at its first bad byte, located like
+/// every other diagnostic: a byte that is not UTF-8, or a NUL (a G-code text never holds one).
 pub fn read_text(path: &Path) -> Result<String, Failed> {
     let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| {
-        // Located like every other diagnostic: the line and column of the first bad byte.
-        let bytes = e.as_bytes();
-        let at = e.utf8_error().valid_up_to();
-        let good = std::str::from_utf8(&bytes[..at]).unwrap_or_default();
+    let located = |at: usize, what: String, hint: &str| {
+        let good = String::from_utf8_lossy(&bytes[..at]);
         let line = good.matches('\n').count() + 1;
         let col = good.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        eprintln!(
-            "{}:{line}:{col}: error: not UTF-8 text: byte 0x{:02X} is not valid UTF-8\n  = hint: save the program as \
-             UTF-8 (or ASCII); a Latin-1 accent in a comment is the usual cause",
-            path.display(),
-            bytes[at]
-        );
+        eprintln!("{}:{line}:{col}: error: {what}\n  = hint: {hint}", path.display());
         Failed
+    };
+    let bad_utf8 = std::str::from_utf8(&bytes).err().map(|e| e.valid_up_to());
+    if let Some(at) = bytes.iter().position(|&b| b == 0).filter(|&nul| bad_utf8.is_none_or(|u| nul < u)) {
+        return Err(located(
+            at,
+            "binary input: byte 0x00 (NUL) in a program text".into(),
+            "this is not a G-code text file",
+        ));
+    }
+    String::from_utf8(bytes.clone()).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        located(
+            at,
+            format!("not UTF-8 text: byte 0x{:02X} is not valid UTF-8", bytes[at]),
+            "save the program as UTF-8 (or ASCII); a Latin-1 accent in a comment is the usual cause",
+        )
     })
 }
 
@@ -115,6 +125,43 @@ pub fn load_profile(path: &Path) -> Result<(String, Profile), Failed> {
         Ok(p) => Ok((src, p)),
         Err(diags) => {
             print_diags(path, &src, &diags);
+            Err(Failed)
+        }
+    }
+}
+
+/// The interpreter's options of `check` and `expand` (SPEC.md "Dialect and tools"): the
+/// profile's dialect, iteration bound and tool table (read relative to the profile), when a
+/// profile is given; `--dialect` overrides the profile's.
+pub fn read_options(machine: Option<&Path>, dialect: Option<crate::DialectArg>) -> Result<Options, Failed> {
+    let profile = machine.map(load_profile).transpose()?.map(|p| p.1);
+    let dialect = match (dialect, &profile) {
+        (Some(d), _) => d.into(),
+        (None, Some(p)) => p.dialect,
+        (None, None) => Dialect::default(),
+    };
+    let tools = match (machine, &profile) {
+        (Some(path), Some(p)) => tool_table(path, p)?,
+        _ => None,
+    };
+    Ok(Options {
+        dialect,
+        max_iterations: profile.as_ref().and_then(|p| p.max_iterations),
+        tools,
+        ..Options::default()
+    })
+}
+
+/// The profile's tool table (key `tool_table`, relative to the profile at `machine`), read and
+/// parsed; `None` without the key.
+pub fn tool_table(machine: &Path, profile: &Profile) -> Result<Option<std::sync::Arc<ToolTable>>, Failed> {
+    let Some(table) = &profile.tool_table else { return Ok(None) };
+    let file = machine.parent().unwrap_or(Path::new("")).join(table);
+    let text = read_text(&file)?;
+    match ToolTable::parse(&text) {
+        Ok(t) => Ok(Some(std::sync::Arc::new(t))),
+        Err(d) => {
+            print_diags(&file, &text, &[d]);
             Err(Failed)
         }
     }
@@ -192,14 +239,15 @@ fn is_special(path: &Path) -> bool {
 
 /// The library's options for `post` from the command line (shared by `post` and `batch`, so
 /// that a batch job writes the same bytes as a single run).
-pub fn post_options(args: &PostArgs, profile: &Profile) -> PostOptions {
-    PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape, profile) }
+pub fn post_options(args: &PostArgs, profile: &Profile) -> Result<PostOptions, Failed> {
+    Ok(PostOptions { no_reshape: args.no_reshape, ..shape_options(&args.shape, &args.machine, profile)? })
 }
 
 /// The reshaping options alone (`simulate --reshape` takes these too); programs are read in
-/// the profile's dialect.
-pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
-    PostOptions {
+/// the profile's dialect, with its tool table (the profile at `machine`).
+pub fn shape_options(shape: &ShapeArgs, machine: &Path, profile: &Profile) -> Result<PostOptions, Failed> {
+    let tools = tool_table(machine, profile)?;
+    Ok(PostOptions {
         no_reshape: false,
         method: match shape.method {
             MethodArg::Exact => Method::Exact,
@@ -214,9 +262,11 @@ pub fn shape_options(shape: &ShapeArgs, profile: &Profile) -> PostOptions {
                 RapidsArg::Dense => Rapids::Dense,
                 RapidsArg::Controller => Rapids::Controller,
             },
+            tools,
+            ..Default::default()
         },
         subs: Default::default(),
-    }
+    })
 }
 
 /// A progress bar by motion time for one long job: drawn on stderr only when it is a terminal
