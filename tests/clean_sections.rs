@@ -64,9 +64,14 @@ struct Canon {
 /// once it has; seen once in CI, with nothing printed) or dies of a signal (a SIGBUS seen on a
 /// loaded machine) says nothing of the program, which rs274 refuses with exit 1 and a
 /// message: such a run is made again, at most twice, with a note.
+/// LinuxCNC 2.9's rs274 keeps the tool table it loads in shared memory (its `tooldata`), so two
+/// at once with different tables can see each other's: one at a time.
+static RS274_ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn run_rs274(rs274: &Path, path: &Path, tools: &Path) -> Result<std::process::Output, String> {
     let mut attempt = 0;
     loop {
+        let _one = RS274_ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
         let out = Command::new(rs274)
             .arg("-t")
             .arg(tools)
