@@ -288,11 +288,8 @@ fn offsets_as_rs274_sets_them() {
 fn the_offset_parameters_read_as_rs274_sets_them() {
     // rs274's stand-alone machine is in inches (5 mm reads 0.196850 there); ours is in mm.
     let src = "G21 G90\nG0 X0 Y0 Z0\nG10 L2 P2 X5\n(DEBUG, #5241)\nG55\n(DEBUG, #5220 #<_coord_system>)\nG92 X1\n(DEBUG, #5211 #5210)\n#5161 = 7\nG28\n(DEBUG, #<_x> #5420)\nG92.1\n(DEBUG, #5211 #5210)\nM2\n";
-    let (text, diags) = expand(src, &Options::default(), &|_| None);
-    assert!(!has_errors(&diags), "{diags:?}");
-    let debug: Vec<&str> = text.as_deref().unwrap_or("").lines().filter(|l| l.starts_with("(DEBUG")).collect();
     assert_eq!(
-        debug,
+        debug_lines(src, &Options::default()),
         [
             "(DEBUG, 5.000000)",
             "(DEBUG, 2.000000 550.000000)",
@@ -318,4 +315,28 @@ fn g86_stops_the_spindle_at_the_bottom_and_starts_it_again() {
     );
     let (_, diags) = expand("G0 X0 Y0 Z10\nF100\nG86 X2 Z-1 R2\nM2\n", &Options::default(), &|_| None);
     assert_eq!(diags.first().map(|d| d.message.as_str()), Some("Spindle not turning in G86"));
+}
+
+#[test]
+fn the_tool_parameters_read_the_loaded_tools_entry() {
+    // #5400-#5413 of the tool M6 loaded, as `rs274 -t` prints them for the same table (checked
+    // by hand: `T2 P2 X1.5 Y-2 Z12.5 A0.5 D6 I10 J20 Q3` gives these values); zero before M6.
+    let table = ToolTable::parse("T2 P2 X1.5 Y-2 Z12.5 A0.5 D6 I10 J20 Q3 ;\nT1 P1 Z3\n").unwrap();
+    let options = Options { tools: Some(std::sync::Arc::new(table)), ..Options::default() };
+    let src = "G21\n(DEBUG, #5400 #5403 #5410)\nT2 M6\n(DEBUG, #5400 #5401 #5402 #5403 #5404 #5410 #5411 #5412 #5413)\nT1 M6\n(DEBUG, #5403 #5410)\nM2\n";
+    assert_eq!(
+        debug_lines(src, &options),
+        [
+            "(DEBUG, 0.000000 0.000000 0.000000)",
+            "(DEBUG, 2.000000 1.500000 -2.000000 12.500000 0.500000 6.000000 10.000000 20.000000 3.000000)",
+            "(DEBUG, 3.000000 0.000000)",
+        ]
+    );
+}
+
+/// The (DEBUG,...) lines of `src`'s expand output.
+fn debug_lines(src: &str, options: &Options) -> Vec<String> {
+    let (text, diags) = expand(src, options, &|_| None);
+    assert!(!has_errors(&diags), "{diags:?}");
+    text.unwrap_or_default().lines().filter(|l| l.starts_with("(DEBUG")).map(str::to_string).collect()
 }

@@ -28,6 +28,9 @@ pub const G30_BASE: usize = 5181;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ToolTable {
     pub tools: BTreeMap<u32, [f64; AXES]>,
+    /// Each tool's words that the system parameters #5404-#5413 read: A B C U V W D I J Q
+    /// (rotary and UVW offsets, diameter, front and back angle, orientation), as written.
+    pub rest: BTreeMap<u32, [f64; 10]>,
 }
 
 impl ToolTable {
@@ -35,6 +38,7 @@ impl ToolTable {
     /// ;comment`; words other than T X Y Z are read and ignored. Errors name the line.
     pub fn parse(src: &str) -> Result<ToolTable, Diagnostic> {
         let mut tools = BTreeMap::new();
+        let mut rest = BTreeMap::new();
         let mut at = 0;
         for line in src.split_inclusive('\n') {
             let start = at;
@@ -42,6 +46,7 @@ impl ToolTable {
             let text = line.split(';').next().unwrap_or("").trim_end();
             let mut tool = None;
             let mut off = [0.0; AXES];
+            let mut more = [0.0; 10];
             let mut k = 0;
             let bytes = text.as_bytes();
             while k < bytes.len() {
@@ -69,7 +74,11 @@ impl ToolTable {
                     b'X' => off[0] = v,
                     b'Y' => off[1] = v,
                     b'Z' => off[2] = v,
-                    b'P' | b'A' | b'B' | b'C' | b'U' | b'V' | b'W' | b'D' | b'I' | b'J' | b'Q' => {}
+                    b'P' => {}
+                    b'A' | b'B' | b'C' | b'U' | b'V' | b'W' | b'D' | b'I' | b'J' | b'Q' => {
+                        let at = b"ABCUVWDIJQ".iter().position(|&c| c == letter).expect("one of them");
+                        more[at] = v;
+                    }
                     _ => {
                         return Err(Diagnostic::error(span, format!("unknown tool table word '{word}'"))
                             .with_hint("a line holds T P X Y Z A B C U V W D I J Q words"));
@@ -79,6 +88,7 @@ impl ToolTable {
             match tool {
                 Some(t) => {
                     tools.insert(t, off);
+                    rest.insert(t, more);
                 }
                 None if text.trim().is_empty() => {}
                 None => {
@@ -89,7 +99,7 @@ impl ToolTable {
                 }
             }
         }
-        Ok(ToolTable { tools })
+        Ok(ToolTable { tools, rest })
     }
 }
 
@@ -221,6 +231,20 @@ pub fn system_of(code: u32) -> usize {
 
 impl Interp<'_> {
     /// The machine position of the tool now (mm).
+    /// #5401-#5413 of the tool M6 loaded, from the tool table: X Y Z A B C U V W offsets,
+    /// diameter, front angle, back angle, orientation (zero without a table or an entry).
+    pub(super) fn tool_parameters(&self) -> [f64; 13] {
+        let mut p = [0.0; 13];
+        let Some(table) = &self.tools else { return p };
+        if let Some(off) = table.tools.get(&self.tool_loaded) {
+            p[..AXES].copy_from_slice(off);
+        }
+        if let Some(more) = table.rest.get(&self.tool_loaded) {
+            p[AXES..].copy_from_slice(more);
+        }
+        p
+    }
+
     pub(super) fn machine_pos(&self) -> [f64; AXES] {
         let t = self.off.total();
         std::array::from_fn(|a| self.pos[a] + t[a])

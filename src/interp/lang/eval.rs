@@ -29,6 +29,8 @@ pub struct View {
     /// The motion mode as G code times 10, -1 with none.
     pub motion: f64,
     pub line: u32,
+    /// #5401-#5413: the loaded tool's entry in the tool table.
+    pub tool: [f64; 13],
 }
 
 /// Every parameter of a run.
@@ -89,6 +91,7 @@ impl Params {
         match n {
             5220 => f64::from(coord_index(view.coord)),
             5400 => self.current_tool,
+            5401..=5413 => view.tool[n - 5401],
             5420..=5422 => view.pos[n - 5420],
             5423..=5428 => 0.0,
             _ => self.numbered.get(n).copied().unwrap_or(0.0),

@@ -222,6 +222,7 @@ impl Run<'_, '_> {
             coord: i.coord_system(),
             motion: i.motion_mode().map_or(-1.0, f64::from),
             line,
+            tool: i.tool_parameters(),
         }
     }
 
