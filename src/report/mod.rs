@@ -165,6 +165,8 @@ pub struct Builder<'p> {
     /// command it was last given, unshaped (before) and reshaped (after), carried from one
     /// section to the next through the events between them; `None` until the axis first runs.
     twin: [Option<[(servo::AxisState, f64); 2]>; AXES],
+    /// The profile's limits, which the controller's rapids are planned at.
+    limits: crate::plan::Limits,
 }
 
 #[derive(Default)]
@@ -213,6 +215,7 @@ impl<'p> Builder<'p> {
                 ..AxisFigures::default()
             }),
             twin: [None; AXES],
+            limits: profile.limits(),
         }
     }
 
@@ -234,7 +237,7 @@ impl<'p> Builder<'p> {
         if from == to {
             return Vec::new();
         }
-        crate::pipeline::timeline::rapid_samples(from.into(), to.into(), &self.profile.limits()).unwrap_or_default()
+        crate::pipeline::timeline::rapid_samples(from.into(), to.into(), &self.limits).unwrap_or_default()
     }
 
     /// Runs twin `kind` of each axis through the samples `points` (their first is where it
@@ -340,9 +343,12 @@ impl<'p> Builder<'p> {
                 (run_before, run_after, fig.before.as_mut(), fig.after.as_mut())
             {
                 for (k, ((&x, &pb), &pa)) in desired.iter().zip(&pos_before).zip(&pos_after).enumerate() {
+                    // A dense rapid's samples are plotted at zero and left out of the figures.
                     let (b, e) = if s.cut { (x - pb, x - pa) } else { (0.0, 0.0) };
-                    before.add(b, || at(k));
-                    after.add(e, || at(k));
+                    if s.cut {
+                        before.add(b, || at(k));
+                        after.add(e, || at(k));
+                    }
                     fig.series.t_s.push(t0 + k as f64 * dt);
                     fig.series.before_um.push(b * 1e3);
                     fig.series.after_um.push(e * 1e3);

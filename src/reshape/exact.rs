@@ -92,7 +92,7 @@ pub(crate) fn pid_law_from<F: Friction + ?Sized>(
             if m.kd == 0.0 {
                 // A PI (or P) drive: kp e + ki ie = u is algebraic in e, and ie' = e =
                 // (u - ki ie) / kp a first-order ODE (its root -ki / kp is stable).
-                (ek, ie) = pi_part(m, &u, dir, t0, t1, ie);
+                (ek, ie) = pi_part(m, &|t| u(t, dir), t0, t1, ie);
                 continue;
             }
             let h = (t1 - t0) / STAGE1_SUBSTEPS as f64;
@@ -118,11 +118,11 @@ pub(crate) fn pid_law_from<F: Friction + ?Sized>(
     (e, EndState { e: ek, ie })
 }
 
-/// Stage 1 of a PI drive over the part [t0, t1] of a period with the input `u(t, dir)`: RK4 on
+/// Stage 1 of a PI drive over the part [t0, t1] of a period with the input `u(t)`: RK4 on
 /// ie' = (u - ki ie) / kp from `ie`, and e = (u - ki ie) / kp at its end.
-fn pi_part(m: &AxisModel, u: &dyn Fn(f64, f64) -> f64, dir: f64, t0: f64, t1: f64, ie: f64) -> (f64, f64) {
+fn pi_part(m: &AxisModel, u: &dyn Fn(f64) -> f64, t0: f64, t1: f64, ie: f64) -> (f64, f64) {
     let h = (t1 - t0) / STAGE1_SUBSTEPS as f64;
-    let rhs = |t: f64, ie: f64| (u(t, dir) - m.ki * ie) / m.kp;
+    let rhs = |t: f64, ie: f64| (u(t) - m.ki * ie) / m.kp;
     let mut ie = ie;
     for j in 0..STAGE1_SUBSTEPS {
         let t = t0 + j as f64 * h;
@@ -225,15 +225,15 @@ fn learn(r: &[f64], dt: f64, m: &AxisModel, out: &mut Vec<f64>) {
     // from running those steps on unit inputs, so each period costs eight products and no
     // division (the steps themselves divide by kd at every stage).
     let period = |e: f64, ie: f64, du0: f64, slope: f64| {
-        let u = |tau: f64, _dir: f64| du0 + slope * tau;
+        let u = |tau: f64| du0 + slope * tau;
         if m.kd == 0.0 {
-            return pi_part(m, &u, 0.0, 0.0, dt, ie);
+            return pi_part(m, &u, 0.0, dt, ie);
         }
         let (mut e, mut ie) = (e, ie);
         let h = dt / STAGE1_SUBSTEPS as f64;
         for j in 0..STAGE1_SUBSTEPS {
             let t = j as f64 * h;
-            (e, ie) = law_step(h, m, e, ie, [u(t, 0.0), u(t + 0.5 * h, 0.0), u(t + h, 0.0)]);
+            (e, ie) = law_step(h, m, e, ie, [u(t), u(t + 0.5 * h), u(t + h)]);
         }
         (e, ie)
     };
