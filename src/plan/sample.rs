@@ -94,10 +94,10 @@ pub fn sample_planned(path: &Path, prof: &Profile, period_s: f64, start: Vec3, e
 
 /// The time law of a profile on a grid of at least two nodes: each sample's grid interval and
 /// arc length at t = k * period, k = 0..steps (the end, at `steps`, excluded).
-pub(super) fn time_law<G: Grid + ?Sized>(nodes: &G, prof: &Profile, period_s: f64) -> Vec<(usize, f64)> {
+pub(super) fn time_law<G: Grid + Sync + ?Sized>(nodes: &G, prof: &Profile, period_s: f64) -> Vec<(usize, f64)> {
     let n = nodes.len();
     // The time at each node, t_{i+1} = t_i + dt_i, summed once for the total and again (the
-    // same sums, so the same values) as the samples advance, rather than kept per node.
+    // same sums, so the same values) as the samples advance; dt_i is kept per interval.
     // A profile whose time is not finite (speeds that underflow on a degenerate curve) is
     // crossed at the creep speed throughout rather than sampled into an endless vector.
     let dt_of = |i: usize, creep: bool| {
@@ -113,9 +113,18 @@ pub(super) fn time_law<G: Grid + ?Sized>(nodes: &G, prof: &Profile, period_s: f6
             ds / CREEP_MM_S
         }
     };
-    let total = (0..n - 1).fold(0.0, |t, i| t + dt_of(i, false));
+    // Each interval's time, computed on both threads (the costly part: two roots and a
+    // division), then summed in order.
+    let mut dt: Vec<f64> = Vec::with_capacity(n - 1);
+    dt.par_extend((0..n - 1).into_par_iter().with_min_len(4096).map(|i| dt_of(i, false)));
+    let total = dt.iter().fold(0.0, |t, d| t + d);
     let creep = (total / period_s).partial_cmp(&1e9) != Some(std::cmp::Ordering::Less);
-    let total = if creep { (0..n - 1).fold(0.0, |t, i| t + dt_of(i, true)) } else { total };
+    if creep {
+        for (i, d) in dt.iter_mut().enumerate() {
+            *d = dt_of(i, true);
+        }
+    }
+    let total = if creep { dt.iter().fold(0.0, |t, d| t + d) } else { total };
     let steps = periods(total, period_s);
     let lambda = total / (steps as f64 * period_s);
     // Each sample's interval and arc length, in order (cheap); its point on the curve (the
@@ -123,13 +132,13 @@ pub(super) fn time_law<G: Grid + ?Sized>(nodes: &G, prof: &Profile, period_s: f6
     let mut at = Vec::with_capacity(steps + 1);
     let mut i = 0;
     // t_i and t_{i+1}.
-    let (mut t0, mut t1) = (0.0, dt_of(0, creep));
+    let (mut t0, mut t1) = (0.0, dt[0]);
     for k in 0..steps {
         let tau = lambda * k as f64 * period_s;
         while i < n - 2 && t1 <= tau {
             i += 1;
             t0 = t1;
-            t1 = t0 + dt_of(i, creep);
+            t1 = t0 + dt[i];
         }
         let tl = tau - t0;
         let (n0, n1) = (&nodes[i], &nodes[i + 1]);

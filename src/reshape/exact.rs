@@ -166,14 +166,18 @@ fn law_step(h: f64, m: &AxisModel, e: f64, ie: f64, u: [f64; 3]) -> (f64, f64) {
 /// inner loop).
 pub(crate) struct Sampled<'a, F: Friction + ?Sized> {
     pub m: &'a AxisModel,
-    pub f: &'a F,
     pub dt: f64,
-    pub substeps: usize,
     /// The state at the first sample; `None`: at rest at the first command.
     pub start: Option<AxisState>,
+    /// The loop's constants for the dynamics, the friction, the period and its sub-steps.
+    st: servo::Stepper<'a, F>,
 }
 
-impl<F: Friction + ?Sized> Sampled<'_, F> {
+impl<'a, F: Friction + ?Sized> Sampled<'a, F> {
+    pub(crate) fn new(m: &'a AxisModel, f: &'a F, dt: f64, substeps: usize, start: Option<AxisState>) -> Self {
+        Sampled { m, dt, start, st: servo::Stepper::new(m, f, dt, substeps) }
+    }
+
     /// The model's state at every sample for the command `cmd`, from `start` (or rest at `cmd[0]`).
     pub(crate) fn simulate(&self, cmd: &[f64], states: &mut Vec<AxisState>) {
         states.clear();
@@ -183,7 +187,7 @@ impl<F: Friction + ?Sized> Sampled<'_, F> {
         let mut s = self.start.unwrap_or(AxisState::at_rest(first));
         states.push(s);
         for w in cmd.windows(2) {
-            servo::step_with(self.m, self.f, &mut s, w[0], w[1], self.dt, self.substeps);
+            self.st.step(&mut s, w[0], w[1]);
             states.push(s);
         }
     }
@@ -196,7 +200,7 @@ impl<F: Friction + ?Sized> Sampled<'_, F> {
     /// The state after one period from `s` with the command going from `x0` to `x1`.
     pub(crate) fn advance(&self, s: &AxisState, x0: f64, x1: f64) -> AxisState {
         let mut s = *s;
-        servo::step_with(self.m, self.f, &mut s, x0, x1, self.dt, self.substeps);
+        self.st.step(&mut s, x0, x1);
         s
     }
 }
@@ -729,7 +733,7 @@ mod tests {
     /// The causal sample-by-sample inversion of the linear loop (the model is linear in X_k
     /// without friction, so two evaluations give the root): its largest |X - x|.
     fn one_step_ahead(m: &AxisModel, x: &[f64]) -> f64 {
-        let model = Sampled { m, f: &NoFriction, dt: 1e-3, substeps: 4, start: None };
+        let model = Sampled::new(m, &NoFriction, 1e-3, 4, None);
         let mut s = AxisState::at_rest(x[0]);
         let mut prev = x[0];
         let mut worst = 0.0f64;
@@ -780,7 +784,7 @@ mod tests {
     fn refinement_meets_the_samples_of_a_linear_loop() {
         for m in [machine(0.003, 0.006), machine(0.01, 0.02)] {
             let x = wave(1001);
-            let model = Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 2, start: None };
+            let model = Sampled::new(&m, &NoFriction, 1e-3, 2, None);
             let (e, _) = pid_law(&x, 1e-3, &m, &NoFriction);
             let mut cmd: Vec<f64> = x.iter().zip(&e).map(|(x, e)| x + e).collect();
             let (r, _) = refine(&x, &mut cmd, &model, 1e-9, 6);
@@ -796,7 +800,7 @@ mod tests {
         let (e, _) = pid_law(&x, 1e-3, &m, &NoFriction);
         let cmd: Vec<f64> = x.iter().zip(&e).map(|(x, e)| x + e).collect();
         let mut states = Vec::new();
-        Sampled { m: &m, f: &NoFriction, dt: 1e-3, substeps: 4, start: None }.simulate(&cmd, &mut states);
+        Sampled::new(&m, &NoFriction, 1e-3, 4, None).simulate(&cmd, &mut states);
         let worst = states.iter().zip(&x).map(|(s, x)| (s.x - x).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-3, "{worst}");
     }

@@ -253,7 +253,7 @@ fn shape<F: Friction + ?Sized>(
     cmd[0] = xd[0];
     let mut refinement = Refinement::default();
     let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
-    let model = exact::Sampled { m, f, dt, substeps, start: Some(start) };
+    let model = exact::Sampled::new(m, f, dt, substeps, Some(start));
     let kakt = m.ka * m.kt;
     let u_hold = opts.hold_fraction * f.breakaway(1.0).min(f.breakaway(-1.0)) / kakt;
     let max_tail = (opts.max_tail_s / dt).ceil() as usize;

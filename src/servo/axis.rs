@@ -58,23 +58,22 @@ struct Loop<'a, F: Friction + ?Sized> {
 }
 
 impl<'a, F: Friction + ?Sized> Loop<'a, F> {
-    fn new(m: &AxisModel, f: &'a F, cmd0: f64, xd: f64) -> Self {
-        let kakt = m.ka * m.kt;
-        let k = m.rg * kakt / m.J;
+    /// The period's loop from the stepper's constants (no division: they are the run's).
+    fn new(st: &Stepper<'a, F>, cmd0: f64, xd: f64) -> Self {
         Loop {
-            f,
-            kp: m.kp,
-            ki: m.ki,
-            kd: m.kd,
-            kakt,
+            f: st.f,
+            kp: st.m.kp,
+            ki: st.m.ki,
+            kd: st.m.kd,
+            kakt: st.kakt,
             cmd0,
             xd,
-            ce: k * m.kp,
-            ci: k * m.ki,
-            cd_xd: k * m.kd * xd,
-            cdb: k * m.kd + m.B / m.J,
-            rj: m.rg / m.J,
-            inv_rg: 1.0 / m.rg,
+            ce: st.ce,
+            ci: st.ci,
+            cd_xd: st.kkd * xd,
+            cdb: st.cdb,
+            rj: st.rj,
+            inv_rg: st.inv_rg,
         }
     }
 
@@ -199,80 +198,128 @@ pub fn step_with<F: Friction + ?Sized>(
     dt: f64,
     substeps: usize,
 ) -> f64 {
-    assert!(substeps >= 1 && dt > 0.0, "step needs dt > 0 and at least one sub-step");
-    let lp = Loop::new(m, f, cmd0, (cmd1 - cmd0) / dt);
-    let hi = f.breakaway(1.0);
-    let lo = -f.breakaway(-1.0);
-    let h = dt / substeps as f64;
-    let grid = |k: usize| if k >= substeps { dt } else { k as f64 * h };
-    let mut t = 0.0;
-    let mut k_next = 1; // index of the next grid point after t
-    // Without a stiction band (no Coulomb or static friction, e.g. `--friction none`) the
-    // friction is continuous through omega = 0: a velocity zero is no event, and locating one
-    // at every sub-step of an axis that stands (its velocity a rounding error either way)
-    // tripled the cost of a model run.
-    let smooth = hi == 0.0 && lo == 0.0;
-    // Friction branch: +1 or -1 while moving, 0 while stuck.
-    let mut dir = if s.v != 0.0 {
-        s.v.signum()
-    } else if smooth {
-        1.0
-    } else {
-        0.0
-    };
-    while t < dt {
-        if dir == 0.0 {
-            // Stuck: x and v held, ie and u are polynomials of tau = time since t.
-            let e0 = cmd0 + lp.xd * t - s.x;
-            let c0 = lp.u(t, s);
-            let c1 = m.kp * lp.xd + m.ki * e0;
-            let c2 = 0.5 * m.ki * lp.xd;
-            let rest = dt - t;
-            let up = first_positive(lp.kakt * c0 - hi, lp.kakt * c1, lp.kakt * c2, rest);
-            let down = first_positive(lo - lp.kakt * c0, -lp.kakt * c1, -lp.kakt * c2, rest);
-            let (tau, d) = match (up, down) {
-                (Some(a), Some(b)) if b < a => (b, -1.0),
-                (Some(a), _) => (a, 1.0),
-                (None, Some(b)) => (b, -1.0),
-                (None, None) => (rest, 0.0),
-            };
-            s.ie += e0 * tau + 0.5 * lp.xd * tau * tau;
-            s.v = 0.0;
-            t = if d == 0.0 { dt } else { t + tau };
-            dir = d;
-            while k_next < substeps && grid(k_next) <= t {
-                k_next += 1;
-            }
-            continue;
-        }
-        let t_next = grid(k_next);
-        let hs = t_next - t;
-        let new = lp.rk4(t, s, hs, dir);
-        if dir * new.v > 0.0 || smooth {
-            *s = new;
-            t = t_next;
-            k_next += 1;
-            if new.v != 0.0 {
-                dir = new.v.signum();
-            }
-        } else if s.v == 0.0 {
-            // Just broke away (or reversed) but the net torque does not carry it: standing again.
-            *s = AxisState { v: 0.0, ..new };
-            t = t_next;
-            k_next += 1;
-            dir = 0.0;
-        } else {
-            let sc = lp.zero_crossing(t, s, hs, dir, new.v);
-            *s = AxisState { v: 0.0, ..lp.rk4(t, s, sc, dir) };
-            t = if sc >= hs { t_next } else { t + sc };
-            if sc >= hs {
-                k_next += 1;
-            }
-            let td = lp.kakt * lp.u(t, s);
-            dir = if (lo..=hi).contains(&td) { 0.0 } else { td.signum() };
+    Stepper::new(m, f, dt, substeps).step(s, cmd0, cmd1)
+}
+
+/// [`step_with`] for many periods of one model: the loop's constants, the friction's
+/// breakaway band and the sub-step length are computed once, not once a period (a model run
+/// steps hundreds of thousands of periods, and those divisions were a fifth of a step).
+pub struct Stepper<'a, F: Friction + ?Sized> {
+    m: &'a AxisModel,
+    f: &'a F,
+    dt: f64,
+    substeps: usize,
+    h: f64,
+    kakt: f64,
+    ce: f64,
+    ci: f64,
+    kkd: f64,
+    cdb: f64,
+    rj: f64,
+    inv_rg: f64,
+    hi: f64,
+    lo: f64,
+}
+
+impl<'a, F: Friction + ?Sized> Stepper<'a, F> {
+    pub fn new(m: &'a AxisModel, f: &'a F, dt: f64, substeps: usize) -> Self {
+        assert!(substeps >= 1 && dt > 0.0, "step needs dt > 0 and at least one sub-step");
+        let kakt = m.ka * m.kt;
+        let k = m.rg * kakt / m.J;
+        Stepper {
+            m,
+            f,
+            dt,
+            substeps,
+            h: dt / substeps as f64,
+            kakt,
+            ce: k * m.kp,
+            ci: k * m.ki,
+            kkd: k * m.kd,
+            cdb: k * m.kd + m.B / m.J,
+            rj: m.rg / m.J,
+            inv_rg: 1.0 / m.rg,
+            hi: f.breakaway(1.0),
+            lo: -f.breakaway(-1.0),
         }
     }
-    lp.u(dt, s)
+
+    /// One period from `s`, as [`step_with`].
+    #[inline]
+    pub fn step(&self, s: &mut AxisState, cmd0: f64, cmd1: f64) -> f64 {
+        let (m, dt, substeps, h) = (self.m, self.dt, self.substeps, self.h);
+        let lp = Loop::new(self, cmd0, (cmd1 - cmd0) / dt);
+        let (hi, lo) = (self.hi, self.lo);
+        let grid = |k: usize| if k >= substeps { dt } else { k as f64 * h };
+        let mut t = 0.0;
+        let mut k_next = 1; // index of the next grid point after t
+        // Without a stiction band (no Coulomb or static friction, e.g. `--friction none`) the
+        // friction is continuous through omega = 0: a velocity zero is no event, and locating one
+        // at every sub-step of an axis that stands (its velocity a rounding error either way)
+        // tripled the cost of a model run.
+        let smooth = hi == 0.0 && lo == 0.0;
+        // Friction branch: +1 or -1 while moving, 0 while stuck.
+        let mut dir = if s.v != 0.0 {
+            s.v.signum()
+        } else if smooth {
+            1.0
+        } else {
+            0.0
+        };
+        while t < dt {
+            if dir == 0.0 {
+                // Stuck: x and v held, ie and u are polynomials of tau = time since t.
+                let e0 = cmd0 + lp.xd * t - s.x;
+                let c0 = lp.u(t, s);
+                let c1 = m.kp * lp.xd + m.ki * e0;
+                let c2 = 0.5 * m.ki * lp.xd;
+                let rest = dt - t;
+                let up = first_positive(lp.kakt * c0 - hi, lp.kakt * c1, lp.kakt * c2, rest);
+                let down = first_positive(lo - lp.kakt * c0, -lp.kakt * c1, -lp.kakt * c2, rest);
+                let (tau, d) = match (up, down) {
+                    (Some(a), Some(b)) if b < a => (b, -1.0),
+                    (Some(a), _) => (a, 1.0),
+                    (None, Some(b)) => (b, -1.0),
+                    (None, None) => (rest, 0.0),
+                };
+                s.ie += e0 * tau + 0.5 * lp.xd * tau * tau;
+                s.v = 0.0;
+                t = if d == 0.0 { dt } else { t + tau };
+                dir = d;
+                while k_next < substeps && grid(k_next) <= t {
+                    k_next += 1;
+                }
+                continue;
+            }
+            let t_next = grid(k_next);
+            let hs = t_next - t;
+            let new = lp.rk4(t, s, hs, dir);
+            if dir * new.v > 0.0 || smooth {
+                *s = new;
+                t = t_next;
+                k_next += 1;
+                if new.v != 0.0 {
+                    dir = new.v.signum();
+                }
+            } else if s.v == 0.0 {
+                // Just broke away (or reversed) but the net torque does not carry it: standing again.
+                *s = AxisState { v: 0.0, ..new };
+                t = t_next;
+                k_next += 1;
+                dir = 0.0;
+            } else {
+                let sc = lp.zero_crossing(t, s, hs, dir, new.v);
+                *s = AxisState { v: 0.0, ..lp.rk4(t, s, sc, dir) };
+                t = if sc >= hs { t_next } else { t + sc };
+                if sc >= hs {
+                    k_next += 1;
+                }
+                let td = lp.kakt * lp.u(t, s);
+                dir = if (lo..=hi).contains(&td) { 0.0 } else { td.signum() };
+            }
+        }
+        lp.u(dt, s)
+    }
 }
 
 /// Runs a whole command sequence from rest at `cmd[0]` (x = cmd[0], v = 0, no integral);
@@ -290,8 +337,9 @@ pub fn run_with<F: Friction + ?Sized>(m: &AxisModel, f: &F, cmd: &[f64], dt: f64
     let mut s = AxisState::at_rest(first);
     out.pos.push(s.x);
     out.u.push(0.0);
+    let st = Stepper::new(m, f, dt, substeps);
     for w in cmd.windows(2) {
-        let u = step_with(m, f, &mut s, w[0], w[1], dt, substeps);
+        let u = st.step(&mut s, w[0], w[1]);
         out.pos.push(s.x);
         out.u.push(u);
     }

@@ -5,7 +5,7 @@
 pub mod axis;
 pub mod log;
 
-pub use axis::{AxisRun, DEFAULT_SUBSTEPS, run, run_with, step, step_with};
+pub use axis::{AxisRun, DEFAULT_SUBSTEPS, Stepper, run, run_with, step, step_with};
 
 /// Dynamics and controller of one axis, in the paper's units (mm, s, V, Nm; omega = xdot / rg).
 #[derive(Clone, Copy, Debug, PartialEq)]

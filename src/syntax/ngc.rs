@@ -97,10 +97,26 @@ pub const KEYWORD_NAMES: &str =
 /// comments): such a program is read by `parse_lines`, any other by the plain parser. A
 /// false positive only costs speed; the result is the same.
 pub fn uses_language(src: &str) -> bool {
+    // The bytes the scan acts on; the others (digits, most letters, spaces) are skipped in a
+    // tight loop: this runs over the whole text before it is parsed.
+    const SPECIAL: [bool; 256] = {
+        let mut t = [false; 256];
+        let mut k = 0;
+        let bytes = b"\n();#[oO";
+        while k < bytes.len() {
+            t[bytes[k] as usize] = true;
+            k += 1;
+        }
+        t
+    };
     let b = src.as_bytes();
     let mut i = 0;
     let mut in_paren = false;
     while i < b.len() {
+        if !SPECIAL[b[i] as usize] {
+            i += 1;
+            continue;
+        }
         match b[i] {
             b'\n' => in_paren = false,
             b'(' => in_paren = true,
