@@ -167,6 +167,29 @@ pub struct ShapeArgs {
     /// state it leaves (with a settling dwell where needed).
     #[arg(long, value_enum, default_value_t = RapidsArg::Dense)]
     pub rapids: RapidsArg,
+    /// Where the machine stands at rest when the program starts (mm, machine coordinates;
+    /// `home`: where `linuxcnc-config`'s configuration homes it): the first rapid is then
+    /// dense too, from there (a LinuxCNC job checks the machine stands there before it plays).
+    #[arg(long, value_name = "X,Y,Z|home", value_parser = parse_start)]
+    pub start: Option<StartArg>,
+}
+
+#[derive(Clone, Copy)]
+pub enum StartArg {
+    At([f64; 3]),
+    Home,
+}
+
+/// `--start X,Y,Z` (three finite numbers, mm) or `--start home`.
+fn parse_start(s: &str) -> Result<StartArg, String> {
+    if s == "home" {
+        return Ok(StartArg::Home);
+    }
+    let v: Vec<Option<f64>> = s.split(',').map(|p| p.trim().parse::<f64>().ok().filter(|x| x.is_finite())).collect();
+    match v[..] {
+        [Some(x), Some(y), Some(z)] => Ok(StartArg::At([x, y, z])),
+        _ => Err(format!("`{s}`: expected three numbers X,Y,Z in mm (machine coordinates), e.g. 0,0,50, or `home`")),
+    }
 }
 
 #[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]

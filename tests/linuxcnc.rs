@@ -63,11 +63,17 @@ fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Op
     Some((rows, String::from_utf8_lossy(&out.stderr).into_owned()))
 }
 
-/// The job as the harness wrote it, computed here again.
+/// The job as the harness wrote it (`--start home`: the machine stands where homing left it),
+/// computed here again.
 fn computed(sample: &Path, profile: &Profile) -> (PostOutput, Job) {
     let src = std::fs::read_to_string(sample).unwrap();
+    let [x, y, z] = gcode_reshape::linuxcnc::home(profile);
     let options = PostOptions {
-        interp: gcode_reshape::interp::Options { dialect: profile.dialect, ..Default::default() },
+        interp: gcode_reshape::interp::Options {
+            dialect: profile.dialect,
+            start: Some(gcode_reshape::geometry::Vec3::new(x, y, z)),
+            ..Default::default()
+        },
         ..Default::default()
     };
     post_job(&src, profile, &options, "job.ngc", &mut |_, _| {}).unwrap()
@@ -93,11 +99,14 @@ fn check(sample: &str, machine: &str, name: &str) {
     let (out, job) = computed(&root.join(sample), &profile);
     // Each stream's computed command as written (these samples are in mm), in program order:
     // a cut is the next run of feed rows; a rapid, the next stretch of rows that holds it.
-    let streams: Vec<(bool, Vec<[f64; AXES]>)> = out
+    let dense: Vec<_> = out
         .sections
         .iter()
+        .filter(|s| s.command().len() > 1 && emit::moved_axes(s.command()).contains(&true))
+        .collect();
+    let streams: Vec<(bool, Vec<[f64; AXES]>)> = dense
+        .iter()
         .map(|s| s.command())
-        .filter(|c| c.len() > 1 && emit::moved_axes(c).contains(&true))
         .zip(&job.streams)
         .map(|(c, s)| (s.feed, c.iter().map(|p| p.map(|x| emit::written_mm(x, false, profile.decimals))).collect()))
         .collect();
@@ -146,6 +155,22 @@ fn check(sample: &str, machine: &str, name: &str) {
         let (by_capture, by_command) = (run(&captured), run(&exact));
         let worst = by_capture.iter().zip(&by_command).map(|(c, e)| (c - e).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-4, "{sample}: axis {}: the twins differ by {:.3} um", AXIS_NAMES[a], worst * 1e3);
+        // What the outside check judges: the machine driven by the capture, from rest where the
+        // capture starts, against the planned path over every cut, the first included.
+        let mut path = 0.0f64;
+        for (&(start, _), (s, (feed, _))) in placed.iter().zip(dense.iter().zip(&streams)) {
+            if !*feed {
+                continue;
+            }
+            let planned = &s.trajectory.points;
+            let end = planned[planned.len() - 1][a];
+            for k in 0..s.command().len() {
+                let want = planned.get(k).map_or(end, |p| p[a]);
+                path = path.max((by_capture[start + k] - want).abs());
+            }
+        }
+        println!("{sample}: axis {}: the twin on the capture within {:.3} um of the path", AXIS_NAMES[a], path * 1e3);
+        assert!(path < 1e-3, "{sample}: axis {}: {:.3} um off the path over the cuts", AXIS_NAMES[a], path * 1e3);
     }
 }
 
@@ -175,8 +200,11 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     let Some((rows, said)) = play_with(sample, machine, "abort", Some("abort:0.5")) else { return };
     let root = PathBuf::from(ROOT);
     let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
-    let (out, _) = computed(&root.join(sample), &profile);
-    let cmd: Vec<[String; AXES]> = out.sections[0]
+    let (out, job) = computed(&root.join(sample), &profile);
+    // The cut: the first stream of a feed move (the rapid from home comes before it).
+    let dense = out.sections.iter().filter(|s| s.command().len() > 1 && emit::moved_axes(s.command()).contains(&true));
+    let cut = dense.zip(&job.streams).find(|(_, s)| s.feed).map(|(o, _)| o).expect("the butterfly is a cut");
+    let cmd: Vec<[String; AXES]> = cut
         .command()
         .iter()
         .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, false, profile.decimals) + 0.0)))

@@ -22,7 +22,7 @@ use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::{FrictionArg, MethodArg, PostArgs, RapidsArg, ShapeArgs};
+use crate::{FrictionArg, MethodArg, PostArgs, RapidsArg, ShapeArgs, StartArg};
 
 /// A job failed; its diagnostics have been printed to stderr.
 #[derive(Debug)]
@@ -263,6 +263,13 @@ pub fn shape_options(shape: &ShapeArgs, machine: &Path, profile: &Profile) -> Re
                 RapidsArg::Controller => Rapids::Controller,
             },
             tools,
+            start: shape.start.map(|s| {
+                let [x, y, z] = match s {
+                    StartArg::At(p) => p,
+                    StartArg::Home => gcode_reshape::linuxcnc::home(profile),
+                };
+                gcode_reshape::geometry::Vec3::new(x, y, z)
+            }),
             ..Default::default()
         },
         subs: Default::default(),

@@ -38,6 +38,12 @@ pub struct Options {
     pub tools: Option<std::sync::Arc<ToolTable>>,
     /// Record every motion in machine coordinates for `expand` (`Toolpath::trace`).
     pub trace: bool,
+    /// Where the machine stands when the program starts, at rest with its drives' integrators
+    /// empty (`--start`, mm, machine coordinates = the program's before any offset is set):
+    /// the program's first rapid then starts where the post knows the machine is, and is
+    /// dense like any other (SPEC.md: a dense section always starts where the machine is
+    /// known to stand). `None`: not known; the first positioning move is the controller's.
+    pub start: Option<crate::geometry::Vec3>,
 }
 
 /// How G0 rapids reach the machine (`--rapids`, SPEC.md "The whole timeline").
@@ -405,6 +411,26 @@ mod tests {
         let (t, d) = run("G0 X0 Y0 Z0 A90\nG1 X1 F100\nM2\n");
         assert!(!crate::diag::has_errors(&d), "{d:?}");
         assert_eq!(t.items.len(), 3);
+    }
+
+    #[test]
+    fn a_known_start_makes_the_first_rapid_dense() {
+        let src = "G21 G90\nG0 X10 Y5 Z2\nG1 X20 F600\nM30\n";
+        let (p, _) = crate::syntax::parse(src);
+        let sections = |t: &Toolpath| t.items.iter().filter(|i| matches!(i, Item::Section(_))).count();
+        // Unknown start: the first G0 is the controller's (an event), one section (the cut).
+        let (t, d) = interpret(&p, src, &Options::default());
+        assert!(d.is_empty(), "{d:?}");
+        assert!(t.items.iter().any(|i| matches!(i, Item::Event(Event::Rapid { known: false, .. }))));
+        assert_eq!(sections(&t), 1);
+        // Known start: the G0 is a dense section from there, then the cut.
+        let start = Some(Vec3::new(0.0, 0.0, 50.0));
+        let (t, d) = interpret(&p, src, &Options { start, ..Options::default() });
+        assert!(d.is_empty(), "{d:?}");
+        assert_eq!(sections(&t), 2);
+        let Some(Item::Section(s)) = t.items.iter().find(|i| matches!(i, Item::Section(_))) else { panic!() };
+        assert_eq!(s.start, Vec3::new(0.0, 0.0, 50.0));
+        assert!(s.moves.iter().all(|m| m.feed == Feed::Rapid));
     }
 
     #[test]

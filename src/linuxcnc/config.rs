@@ -8,7 +8,7 @@ use std::fmt;
 
 use crate::machine::{AxisProfile, Profile};
 use crate::servo::Friction as _;
-use crate::{AXIS_KEYS, AXIS_NAMES};
+use crate::{AXES, AXIS_KEYS, AXIS_NAMES};
 
 const INI: &str = include_str!("../../machines/linuxcnc/machine.ini.in");
 const AXIS_INI: &str = include_str!("../../machines/linuxcnc/axis.ini.in");
@@ -117,6 +117,18 @@ pub fn config(profile: &Profile) -> Result<Vec<ConfigFile>, ConfigError> {
     config_with(profile, Drives::Simulated)
 }
 
+/// Where the configuration homes each axis (machine mm): 0, or the end of its travel nearest
+/// to 0; 0 for an axis the profile does not have. `--start home` is this position.
+pub fn home(profile: &Profile) -> [f64; AXES] {
+    std::array::from_fn(|a| match &profile.axes[a] {
+        Some(ax) => {
+            let [lo, hi] = ax.travel_mm.unwrap_or(NO_TRAVEL_MM);
+            0f64.clamp(lo, hi)
+        }
+        None => 0.0,
+    })
+}
+
 /// The files of the configuration on `drives`: those of [`config`], and with `Drives::Pid` the
 /// sensor-log recipe `NAME-log.hal` last.
 pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>, ConfigError> {
@@ -154,7 +166,7 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
                 ("ACC", ax.acc_max_mm_s2.to_string()),
                 ("MIN", lo.to_string()),
                 ("MAX", hi.to_string()),
-                ("HOME", 0f64.clamp(lo, hi).to_string()),
+                ("HOME", home(profile)[a].to_string()),
                 ("FERROR_WHY", why.to_string()),
                 ("FERROR", ferror),
                 ("MIN_FERROR", min_ferror),

@@ -13,7 +13,7 @@ use crate::machine::Profile;
 use crate::pipeline::post::{Keep, PostOptions, PostOutput, post_with};
 use crate::pipeline::{Progress, front_end};
 
-pub use config::{ConfigError, ConfigFile, Drives, config, config_with};
+pub use config::{ConfigError, ConfigFile, Drives, config, config_with, home};
 pub use job::{Job, Stream, stream_name};
 
 /// `post` for LinuxCNC: the post's job (its sections kept) and the job made of it, written to

@@ -93,9 +93,10 @@ c.auto(linuxcnc.AUTO_RUN, 0)
 wait_until(lambda: s.interp_state != linuxcnc.INTERP_IDLE, 10, "the program to start")
 event = cfg.get("event")
 if event:
-    # GR_PLAY_EVENT=abort|estop|pause:SECONDS, counted from the first stream's start.
+    # GR_PLAY_EVENT=abort|estop|pause:SECONDS, counted from the first cut's start (a stream
+    # of a feed move: the rapid from home may play before it).
     kind, after_s = event.split(":")
-    wait_until(lambda: halcmd("getp", "gr-select.out") == "TRUE", cfg["timeout_s"], "a stream to play")
+    wait_until(lambda: halcmd("getp", "gr-feed.out") == "TRUE", cfg["timeout_s"], "a cut to play")
     time.sleep(float(after_s))
     summary["event"] = {"kind": kind, "at_s": time.time() - t0}
     if kind == "abort":
