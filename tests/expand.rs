@@ -313,7 +313,7 @@ fn g86_stops_the_spindle_at_the_bottom_and_starts_it_again() {
         ),
         "{text:?}"
     );
-    let (_, diags) = expand("G0 X0 Y0 Z10\nF100\nG86 X2 Z-1 R2\nM2\n", &Options::default(), &|_| None);
+    let (_, diags) = expand("G0 X0 Y0 Z10\nF100\nG86 X2 Z-1 R2 P0\nM2\n", &Options::default(), &|_| None);
     assert_eq!(diags.first().map(|d| d.message.as_str()), Some("Spindle not turning in G86"));
 }
 

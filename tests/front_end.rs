@@ -64,10 +64,8 @@ fn is_program(p: &Path) -> bool {
 /// commands, U V W axes, E words, M98, and the G codes of canned cycles, cutter compensation,
 /// probing, threading, lathe cycles, polar coordinates, rotation, scaling, feed per rev.
 fn first_feature(src: &str) -> Option<(usize, usize)> {
-    const UNSUPPORTED_G: [u32; 24] = [
-        410, 411, 420, 421, 730, 740, 760, 840, 870, 880, 330, 331, 382, 383, 384, 385, 310, 700, 710, 160, 680, 510,
-        950, 70,
-    ];
+    const UNSUPPORTED_G: [u32; 20] =
+        [410, 411, 420, 421, 730, 760, 330, 331, 382, 383, 384, 385, 310, 700, 710, 160, 680, 510, 950, 70];
     let mut seen_words = false;
     let mut opened = false;
     for (n, raw) in src.lines().enumerate() {
@@ -179,6 +177,8 @@ fn first_feature(src: &str) -> Option<(usize, usize)> {
 const KNOWN_FAULTS: &[(&str, usize, &str)] = &[
     // LinuxCNC's polar words (X^...), after the cycle on the line before.
     ("linuxcnc/nc_files/hole-circle.ngc", 10, "polar coordinate word '^' is not supported"),
+    // The NIST cycle test's G87 after M4 (LinuxCNC orients the spindle with a mode no M19 writes).
+    ("async-gcode-nist/example3.gcode", 19, "G87 with the spindle turning counterclockwise (M4)"),
     // Rotated coordinate systems are refused.
     ("linuxcnc/tests/interp/rotation/g53/g53.ngc", 2, "coordinate system rotation (G10 L2 R) is not supported"),
     ("fanuc-haas-style/lduran2/SQUARE.nc", 9, "is the letter O"),

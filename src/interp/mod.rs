@@ -4,6 +4,7 @@
 
 mod arc;
 mod cycle;
+mod cycle_steps;
 pub mod lang;
 mod motion;
 mod nurbs;

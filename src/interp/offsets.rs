@@ -269,7 +269,8 @@ impl Interp<'_> {
         w.get(l).map(|x| x.value * self.scale())
     }
 
-    /// T selects, M6 loads, M61 Q sets the loaded tool; M3, M4, M5 the spindle's direction.
+    /// T selects, M6 loads, M61 Q sets the loaded tool; M3, M4, M5 the spindle's direction;
+    /// M48-M51 the feed and speed overrides (M50/M51 P0 off, without P or with another on).
     pub(super) fn track_tools(&mut self, w: &Words) {
         let whole = |v: f64| v >= 0.0 && v.fract() == 0.0;
         if let Some(t) = w.get(b'T').filter(|t| whole(t.value)) {
@@ -285,6 +286,8 @@ impl Interp<'_> {
             match m {
                 3 | 4 => self.spindle = Some(m),
                 5 => self.spindle = None,
+                48 | 49 => self.overrides = [m == 48; 2],
+                50 | 51 => self.overrides[(m - 50) as usize] = w.get(b'P').is_none_or(|p| p.value != 0.0),
                 _ => {}
             }
         }

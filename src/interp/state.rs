@@ -63,6 +63,8 @@ pub struct Interp<'a> {
     pub(super) tool_unknown: bool,
     /// The spindle's direction (M3 or M4; `None` stopped), which G86 restarts.
     pub(super) spindle: Option<u32>,
+    /// The feed and speed overrides are on (M48-M51), which G74/G84 turn off and on again.
+    pub(super) overrides: [bool; 2],
     /// The canned cycle's sticky words (`cycle.rs`).
     pub(super) cycle: super::cycle::Sticky,
     /// With `Options::trace`: the program as understood (`Toolpath::trace`).
@@ -133,6 +135,7 @@ impl<'a> Interp<'a> {
             tool_loaded: 0,
             tool_unknown: false,
             spindle: None,
+            overrides: [true; 2],
             cycle: Default::default(),
             trace: Vec::new(),
         }
@@ -292,14 +295,16 @@ impl<'a> Interp<'a> {
         }
         let nurbs = matches!(motion, Some(G5_2 | G6_2));
         let cycle = motion.is_some_and(super::cycle::is_cycle);
-        if w.has(b'L') && !(non_modal == Some(G10) || motion == Some(G5_2) || cycle || w.has_m(&[66])) {
+        // LinuxCNC takes L with G81-G89 only, not G74.
+        let l_cycle = cycle && motion != Some(G74);
+        if w.has(b'L') && !(non_modal == Some(G10) || motion == Some(G5_2) || l_cycle || w.has_m(&[66])) {
             return err(b'L', "G code");
         }
         let p_users = matches!(non_modal, Some(G4 | G10))
             || path == Some(G64)
             || arc
             || nurbs
-            || matches!(motion, Some(G5 | G82 | G86 | G89));
+            || matches!(motion, Some(G5 | G74 | G82 | G84 | G86 | G88 | G89));
         if w.has(b'P') && !p_users && !any_m {
             return err(b'P', "G code");
         }
@@ -319,7 +324,10 @@ impl<'a> Interp<'a> {
             }
         }
         for l in [b'I', b'J', b'K'] {
-            let used = arc || (l != b'K' && matches!(motion, Some(G5 | G5_1))) || (l == b'K' && motion == Some(G6_2));
+            let used = arc
+                || (l != b'K' && matches!(motion, Some(G5 | G5_1)))
+                || (l == b'K' && motion == Some(G6_2))
+                || motion == Some(G87);
             if w.has(l) && !used {
                 return err(l, "G code");
             }
@@ -359,6 +367,7 @@ impl<'a> Interp<'a> {
             e.stop = true;
             self.non_modal(c, span, w, e)?;
         }
+        let before = self.motion;
         let mode_changed = self.set_motion_mode(block_motion);
         // A new motion mode stops the machine only when the block does not move with it.
         let Some(motion) = motion.filter(|&m| !axes_owner && (moving_words || matches!(m, G5_2 | G6_2))) else {
@@ -366,7 +375,7 @@ impl<'a> Interp<'a> {
             return Ok(());
         };
         if super::cycle::is_cycle(motion) {
-            return self.cycle(b, w, motion, e);
+            return self.cycle(b, w, motion, before == Some(motion), e);
         }
         self.make_move(b, w, motion, was_g5, e)
     }
