@@ -17,7 +17,7 @@ use std::path::Path;
 use std::process::Command;
 
 use gcode_reshape::diag::has_errors;
-use gcode_reshape::interp::{Options, ToolTable, front_end};
+use gcode_reshape::interp::{Options, ToolTable, Traced, front_end};
 use gcode_reshape::pipeline::expand::expand;
 use gcode_reshape::pipeline::post::{PostOptions, post};
 
@@ -232,18 +232,29 @@ fn dense(src: &str, profile: &gcode_reshape::machine::Profile) -> Vec<Vec<[f64; 
     out.sections.iter().map(|s| s.command().to_vec()).collect()
 }
 
-fn same_post(name: &str, src: &str, profile: &gcode_reshape::machine::Profile) {
+/// The dense sections of `post --no-reshape` of `src` and of its expand output.
+fn posts(name: &str, src: &str, profile: &gcode_reshape::machine::Profile) -> [Vec<Vec<[f64; 3]>>; 2] {
     let (text, diags) = expand(src, &Options::default(), &|_| None);
     let text = text.unwrap_or_else(|| panic!("{name}: expand refused it: {diags:?}"));
     let (_, diags) = front_end(&text, &Options::default(), &|_| None);
     assert!(!has_errors(&diags), "{name}: check refuses the output: {diags:?}\n{text}");
     let (a, b) = (dense(src, profile), dense(&text, profile));
     assert!(!a.is_empty(), "{name}: no dense sections");
+    [a, b]
+}
+
+/// The worst distance between two runs of samples of the same length.
+fn worst(p: &[[f64; 3]], q: &[[f64; 3]]) -> f64 {
+    p.iter().zip(q).flat_map(|(x, y)| (0..3).map(move |i| (x[i] - y[i]).abs())).fold(0.0, f64::max)
+}
+
+fn same_post(name: &str, src: &str, profile: &gcode_reshape::machine::Profile) {
+    let [a, b] = posts(name, src, profile);
     assert_eq!(a.len(), b.len(), "{name}: {} dense sections, from its expand output {}", a.len(), b.len());
     for (k, (p, q)) in a.iter().zip(&b).enumerate() {
         assert_eq!(p.len(), q.len(), "{name}: section {k} has {} samples, from its expand output {}", p.len(), q.len());
         // The expand output's coordinates are rounded to 1 nm.
-        let worst = p.iter().zip(q).flat_map(|(x, y)| (0..3).map(move |i| (x[i] - y[i]).abs())).fold(0.0, f64::max);
+        let worst = worst(p, q);
         assert!(worst < 1e-5, "{name}: section {k} is {worst} mm off from its expand output's");
     }
 }
@@ -260,6 +271,12 @@ fn post_of_expand_is_post_of_the_input() {
     // output's in machine coordinates; with the offsets zero where the sections run, both agree.
     let drilling = "G21 G90 G17 G94\nG0 X0 Y0 Z5\nF300\nG99 G81 X10 Y5 Z-2 R1\nX20\nG98 G83 X30 Z-3 R1 Q1.2\nG80\nG0 Z5\nG1 X0 Y0 F600\nM30\n";
     same_post("drilling", drilling, &profile);
+    // Tapping and boring: their spindle, override, orientation and stop blocks pass through;
+    // G85's and G87's feed moves up and down are one section, as the expand output's G1s.
+    let g85 = "G21 G90 G17\nG0 X0 Y0 Z5\nF300\nG98 G85 X10 Z-2 R1 L2\nG80\nM2\n";
+    for (name, src) in [("tapping", TAPPING), ("boring", BORING), ("cycles in inches", CYCLES_INCH), ("g85", g85)] {
+        same_post(name, src, &profile);
+    }
 }
 
 #[test]
@@ -339,4 +356,104 @@ fn debug_lines(src: &str, options: &Options) -> Vec<String> {
     let (text, diags) = expand(src, options, &|_| None);
     assert!(!has_errors(&diags), "{diags:?}");
     text.unwrap_or_default().lines().filter(|l| l.starts_with("(DEBUG")).map(str::to_string).collect()
+}
+
+/// What of rs274's canon is neither motion nor setting, in order: the spindle's calls, the
+/// overrides', the dwells (but zero ones, which expand leaves out) and the program stops.
+fn canon_calls(out: &str) -> Vec<String> {
+    const CALLS: [&str; 6] =
+        ["SPINDLE_TURNING", "START_SPINDLE", "ORIENT_SPINDLE", "_OVERRIDE", "DWELL(", "PROGRAM_STOP"];
+    out.lines()
+        .filter_map(|l| l.split_once("N..... ").map(|(_, c)| c.trim().to_string()))
+        .filter(|c| CALLS.iter().any(|k| c.contains(k)) && c != "DWELL(0.0000)")
+        .collect()
+}
+
+/// `rs274 -g` of a program text: its motions (as `theirs`) and its other calls. An rs274 run
+/// at the same time (another test's, with its tool table in shared memory) may make this one
+/// fail: a failure is run again before it counts.
+fn rs274_of(src: &str, dir: &Path, name: &str) -> (Vec<[f64; 3]>, Vec<String>) {
+    let path = dir.join(name);
+    std::fs::write(&path, src).expect("program");
+    let mut failure = String::new();
+    for _ in 0..3 {
+        let out = Command::new(RS274).arg("-g").arg(&path).output().expect("rs274 runs");
+        let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        if out.status.success() && !stderr.lines().any(|l| !l.is_empty() && l != "executing") {
+            return (theirs(&stdout).expect("straight moves"), canon_calls(&stdout));
+        }
+        failure = format!("{}: {stderr}", out.status);
+    }
+    panic!("rs274 refuses {name}: {failure}\n{src}");
+}
+
+/// Tapping (G84, G74) with G98/G99, L repeats, G90 and G91, the overrides off before G74.
+const TAPPING: &str = "G21 G90 G17\nG0 X0 Y0 Z10\nF120 S800 M3\nG98 G84 X5 Y5 Z-4 R2 P0.2\nG99 X10 L2\n\
+                       G91 G84 X5 Y-2 Z-6 R-8 L3\nG90 G80\nM4 M49\nM51 P1\nG99 G74 X20 Y0 Z-3 R1\n\
+                       G98 G91 G74 X2 Z-4 R-1\nG90 G80 G0 Z10\nM5\nM2\n";
+/// Back boring (G87) and boring with a manual retract (G88), as `TAPPING`.
+const BORING: &str = "G21 G90 G17\nG0 X0 Y0 Z10\nF100 S600 M3\nG98 G87 X5 Y5 Z-8 R2 I1.5 J0 K-5\nG99 G87 X15 L2\n\
+                      G91 G87 X5 Z-10 R-8 I0 J-1 K2 L2\nG90 G80 G0 Z10\nM4\nG98 G88 X30 Y0 Z-3 R2 P0.5\n\
+                      G99 G91 G88 X4 Z-5 R-8 P0 L2\nG90 G80 G0 Z10\nM2\n";
+/// The four in inches.
+const CYCLES_INCH: &str = "G20 G90 G17\nG0 X0 Y0 Z0.5\nF5 S500 M3\nG98 G84 X1 Y1 Z-0.25 R0.1 L2\n\
+                           G91 G87 X0.5 Z-0.5 R-0.4 I0.1 J0.1 K0.2\nG90 G99 G88 X2 Z-0.2 R0.1 P1\nG80 G0 Z1\nM2\n";
+
+#[test]
+fn tapping_and_boring_cycles_as_rs274_makes_them() {
+    // G84/G74 (tapping), G87 (back boring), G88 (boring, manual out) with G98/G99, L repeats,
+    // G90 and G91, the overrides off before a cycle: the motions of `expand` are rs274's, and
+    // rs274 makes of expand's output the same motions and, in the same order, the same spindle,
+    // override, orientation, dwell and stop calls as of the input. G88's manual retract (the
+    // last motion of its block, to where LinuxCNC's interpreter takes the spindle) is expand's
+    // own: LinuxCNC makes its next motion from the bottom of the hole.
+    if !Path::new(RS274).exists() {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "{RS274} is absent, and CI=true");
+        println!("note: {RS274} is absent; the comparison with LinuxCNC is skipped");
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("expand-cycles-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let (mut motions, mut calls) = (0, 0);
+    for (name, src) in [("tapping", TAPPING), ("boring", BORING), ("inch", CYCLES_INCH)] {
+        let (text, diags) = expand(src, &Options::default(), &|_| None);
+        let text = text.unwrap_or_else(|| panic!("{name}: expand refused it: {diags:?}"));
+        let (_, diags) = front_end(&text, &Options::default(), &|_| None);
+        assert!(!has_errors(&diags), "{name}: check refuses the output: {diags:?}\n{text}");
+        // Our motions, G88's retracts left out, against rs274's of the input.
+        let options = Options { trace: true, ..Options::default() };
+        let (t, _) = front_end(src, &options, &|_| None);
+        let g88_lines: Vec<u32> = (1..).zip(src.lines()).filter(|(_, l)| l.contains("G88")).map(|(n, _)| n).collect();
+        let traced: Vec<_> =
+            t.trace.iter().filter_map(|s| if let Traced::Motion(m, _) = s { Some(m) } else { None }).collect();
+        let mut ours = vec![[0.0; 3]];
+        for (k, m) in traced.iter().enumerate() {
+            let last_of_line = traced.get(k + 1).is_none_or(|n| n.line != m.line);
+            if last_of_line && g88_lines.contains(&m.line) {
+                continue;
+            }
+            let p = m.curve.end_point();
+            push(&mut ours, [p.x, p.y, p.z]);
+        }
+        let (input_moves, input_calls) = rs274_of(src, &tmp, &format!("{name}.ngc"));
+        if let Err(e) = differ(&ours, &input_moves) {
+            panic!("{name}: {e}\nours {ours:?}\nrs274 {input_moves:?}");
+        }
+        // rs274 of the output: expand's own motions, and the input's calls in the input's order.
+        let (output_moves, output_calls) = rs274_of(&text, &tmp, &format!("{name}.out.ngc"));
+        if let Err(e) = differ(&ours_of(&text), &output_moves) {
+            panic!("{name}: rs274 of the output: {e}\n{text}");
+        }
+        assert_eq!(output_calls, input_calls, "{name}: the calls of rs274 of the output\n{text}");
+        motions += input_moves.len();
+        calls += input_calls.len();
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    println!("G74/G84/G87/G88 against rs274: {motions} motions, {calls} other calls");
+    assert!(motions > 100 && calls > 100, "{motions} motions, {calls} calls");
+}
+
+/// [`ours`] of a text that has no multi-block NURBS.
+fn ours_of(text: &str) -> Vec<[f64; 3]> {
+    ours(text).expect("no NURBS")
 }

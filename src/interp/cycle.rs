@@ -248,7 +248,8 @@ impl Interp<'_> {
     }
 
     /// Places a cycle's moves: each rapid a dense section or the controller's G0 (as the G0
-    /// blocks of the program are), each feed move a section of its own, each dwell a G4, each of its
+    /// blocks of the program are), each run of feed moves a section of its own (G85's and G87's
+    /// reversals inside it, as expand's G1 blocks make them), each dwell a G4, each of its
     /// other blocks (`Step::Pass`, G88's stop) a passthrough block.
     pub(super) fn cycle_moves(&mut self, b: &Block, moves: Vec<CycleMove>) {
         for m in moves {
@@ -280,13 +281,12 @@ impl Interp<'_> {
                     if mv.feed == Feed::Rapid {
                         self.cycle_rapid(b, mv);
                     } else {
-                        self.close_section();
                         self.push_move(mv);
-                        self.close_section();
                     }
                 }
             }
         }
+        self.close_section();
     }
 
     /// A non-motion block of the cycle, between its moves.
