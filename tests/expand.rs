@@ -26,6 +26,17 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 /// The tool table both interpreters read.
 const TOOLS: &str = "T1 P1 Z12.5 D6\nT2 P2 Z-3.25 D3\nT3 P3 Z40 D10\nT4 P4 Z7.5\nT5 P5 Z2\nT6 P6 Z6\nT10 P10 Z10\n";
 
+/// LinuxCNC 2.9's rs274 keeps the tool table it loads in shared memory: two of this file's tests
+/// running it at once fail each other's runs (seen as corpus programs silently not compared).
+/// One at a time, as in tests/clean_sections.rs.
+static RS274_ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs rs274 with `args`, alone.
+fn run_rs274(args: &[&std::ffi::OsStr], dir: &Path) -> std::io::Result<std::process::Output> {
+    let _one = RS274_ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    Command::new(RS274).args(args).current_dir(dir).output()
+}
+
 /// Programs whose motion is not compared, and why.
 const NOT_COMPARED: &[(&str, &str)] = &[
     ("G6/", "Fanuc's G6.2 NURBS, which rs274 does not take"),
@@ -150,7 +161,7 @@ fn compare(path: &Path, tbl: &Path) -> Result<Option<usize>, String> {
     // test, another user) may replace: a difference is run again before it counts.
     let mut verdict = Ok(None);
     for _ in 0..3 {
-        let out = Command::new(RS274).arg("-t").arg(tbl).arg("-g").arg(path).current_dir(dir).output();
+        let out = run_rs274(&["-t".as_ref(), tbl.as_os_str(), "-g".as_ref(), path.as_os_str()], dir);
         let out = out.map_err(|e| e.to_string())?;
         if !out.status.success() {
             return Ok(None);
@@ -377,7 +388,7 @@ fn rs274_of(src: &str, dir: &Path, name: &str) -> (Vec<[f64; 3]>, Vec<String>) {
     std::fs::write(&path, src).expect("program");
     let mut failure = String::new();
     for _ in 0..3 {
-        let out = Command::new(RS274).arg("-g").arg(&path).output().expect("rs274 runs");
+        let out = run_rs274(&["-g".as_ref(), path.as_os_str()], dir).expect("rs274 runs");
         let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
         if out.status.success() && !stderr.lines().any(|l| !l.is_empty() && l != "executing") {
             return (theirs(&stdout).expect("straight moves"), canon_calls(&stdout));
