@@ -44,9 +44,9 @@ const NOT_COMPARED: &[(&str, &str)] = &[
     // its canon in the coordinates before the G43 (LinuxCNC itself reads the machine's).
     ("nc_files/skeleton.ngc", "rs274's position after M6 with G43 on the same line"),
     // Arcs within LinuxCNC's inch tolerance of the end radius, beyond its mm one: written in
-    // mm, check refuses them (expand writes the arc as the interpreter keeps it).
-    ("good-arc.big.imperial.center-format.ngc", "an inch arc beyond the mm radius tolerance"),
-    ("good-arc.small.imperial.center-format.ngc", "an inch arc beyond the mm radius tolerance"),
+    // mm as pieces of the same spiral, more motions than rs274's (`inch_spirals_in_pieces`).
+    ("good-arc.big.imperial.center-format.ngc", "an inch spiral written in pieces"),
+    ("good-arc.small.imperial.center-format.ngc", "an inch spiral written in pieces"),
 ];
 
 /// End points, in order, consecutive repeats dropped.
@@ -260,13 +260,18 @@ fn worst(p: &[[f64; 3]], q: &[[f64; 3]]) -> f64 {
 }
 
 fn same_post(name: &str, src: &str, profile: &gcode_reshape::machine::Profile) {
+    // The expand output's coordinates are rounded to 1 nm.
+    same_post_within(name, src, profile, 1e-5);
+}
+
+/// [`same_post`] to `tol_mm`.
+fn same_post_within(name: &str, src: &str, profile: &gcode_reshape::machine::Profile, tol_mm: f64) {
     let [a, b] = posts(name, src, profile);
     assert_eq!(a.len(), b.len(), "{name}: {} dense sections, from its expand output {}", a.len(), b.len());
     for (k, (p, q)) in a.iter().zip(&b).enumerate() {
         assert_eq!(p.len(), q.len(), "{name}: section {k} has {} samples, from its expand output {}", p.len(), q.len());
-        // The expand output's coordinates are rounded to 1 nm.
         let worst = worst(p, q);
-        assert!(worst < 1e-5, "{name}: section {k} is {worst} mm off from its expand output's");
+        assert!(worst < tol_mm, "{name}: section {k} is {worst} mm off from its expand output's");
     }
 }
 
@@ -467,4 +472,41 @@ fn tapping_and_boring_cycles_as_rs274_makes_them() {
 /// [`ours`] of a text that has no multi-block NURBS.
 fn ours_of(text: &str) -> Vec<[f64; 3]> {
     ours(text).expect("no NURBS")
+}
+
+#[test]
+fn inch_spirals_in_pieces() {
+    // LinuxCNC's two inch arcs whose radii to start and end differ within its inch tolerance
+    // and beyond its mm one (by 7.1 mm and 71 um): expand writes each as arcs about the same
+    // centre, each within the mm tolerance. rs274 takes the output; its arcs end where
+    // rs274's of the input does, and post makes of it what it makes of the input.
+    let Some(root) = corpus() else { return };
+    let dir = root.join("linuxcnc/tests/interp/good");
+    let tmp = std::env::temp_dir().join(format!("expand-spirals-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let rs274 = Path::new(RS274).exists();
+    for (name, pieces) in [("big", 3), ("small", 2)] {
+        let file = format!("good-arc.{name}.imperial.center-format.ngc");
+        let src = std::fs::read_to_string(dir.join(&file)).expect("corpus program");
+        let (text, diags) = expand(&src, &Options::default(), &|_| None);
+        let text = text.unwrap_or_else(|| panic!("{name}: expand refused it: {diags:?}"));
+        let (_, diags) = front_end(&text, &Options::default(), &|_| None);
+        assert!(!has_errors(&diags), "{name}: check refuses the output: {diags:?}\n{text}");
+        let written = ours_of(&text);
+        assert_eq!(written.len(), 1 + pieces, "{name}: {text}");
+        if rs274 {
+            let (input, _) = rs274_of(&src, &tmp, &file);
+            let (output, _) = rs274_of(&text, &tmp, &format!("{name}.out.ngc"));
+            differ(&written, &output).unwrap_or_else(|e| panic!("{name}: rs274 of the output: {e}\n{text}"));
+            let (a, b) = (input.last().expect("motions"), output.last().expect("motions"));
+            assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-3), "{name}: ends at {b:?}, rs274 of the input {a:?}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    // At a feed post plans in a test's time, the small one's post is its expand output's, to
+    // 0.1 um: the pieces join at a tangent, which the planner plans as a join (58 nm here).
+    let profile_src = std::fs::read_to_string(Path::new(ROOT).join("machines/paper-test1.toml")).expect("profile");
+    let profile = gcode_reshape::machine::load(&profile_src).expect("profile loads");
+    let fast = "G20\nF20\ng0x0y0z0\ng2 x5.000 y0 i[2.500 - [0.00099 * sqrt[2]]]\nm2\n";
+    same_post_within("small inch spiral", fast, &profile, 1e-4);
 }

@@ -53,4 +53,58 @@ impl Arc {
         let tol = 1e-12 * (self.r0.abs() + self.r1.abs() + dw.abs()).max(1e-3);
         super::length::integrate(&mut |u| self.derivs(u).d1.norm(), 0.0, 1.0, tol)
     }
+
+    /// The arc as `n` arcs about the same centre, each 1/n of its sweep, of its change of
+    /// radius and of its axial travel: the same curve (a spiral's pieces are pieces of it).
+    pub fn split(&self, n: usize) -> Vec<Arc> {
+        let n = n.max(1);
+        let dr = self.r1 - self.r0;
+        (0..n)
+            .map(|k| {
+                let (u0, u1) = (k as f64 / n as f64, (k + 1) as f64 / n as f64);
+                Arc {
+                    r0: self.r0 + u0 * dr,
+                    r1: if k + 1 == n { self.r1 } else { self.r0 + u1 * dr },
+                    theta0: self.theta0 + u0 * self.sweep,
+                    sweep: self.sweep / n as f64,
+                    start: self.point(u0),
+                    end: self.point(u1),
+                    ..*self
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Plane;
+
+    #[test]
+    fn a_split_spiral_is_the_same_curve() {
+        let a = Arc {
+            plane: Plane::XY,
+            center: [1.0, 0.0],
+            r0: 1.0,
+            r1: 1.3,
+            theta0: std::f64::consts::PI,
+            sweep: -3.0,
+            start: Vec3::new(0.0, 0.0, 0.0),
+            end: Vec3::new(
+                1.0 + 1.3 * (std::f64::consts::PI - 3.0).cos(),
+                1.3 * (std::f64::consts::PI - 3.0).sin(),
+                2.0,
+            ),
+        };
+        let pieces = a.split(3);
+        assert_eq!((pieces[0].start, pieces[2].end), (a.start, a.end));
+        for (k, p) in pieces.iter().enumerate() {
+            for j in 0..=4 {
+                let u = j as f64 / 4.0;
+                let whole = a.point((k as f64 + u) / 3.0);
+                assert!((p.point(u) - whole).norm() < 1e-12, "piece {k} at {u}");
+            }
+        }
+    }
 }

@@ -50,6 +50,18 @@ pub fn fmt_g4(x: f64) -> String {
     if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
 }
 
+/// LinuxCNC's centre-format tolerance on the radii to the start and to the end (mm) of an arc
+/// written in inches (`inch`) or in mm (tests/interp/bad/README.arc-radius-tolerance): the
+/// inch tolerance is 2.54 times the mm one, so an inch arc may be beyond the mm one.
+pub fn radii_agree(r0: f64, r1: f64, inch: bool) -> bool {
+    let t_abs =
+        if inch { 2.0 * 0.001 * std::f64::consts::SQRT_2 * 25.4 } else { 2.0 * 0.01 * std::f64::consts::SQRT_2 };
+    let t_rel = 0.001;
+    let abs_err = (r0 - r1).abs();
+    let rel_err = abs_err / r0.max(r1);
+    !(abs_err > 100.0 * t_abs || (abs_err > t_abs && rel_err > t_rel))
+}
+
 /// Builds the arc or returns LinuxCNC's message for why it cannot be made.
 pub fn make_arc(a: &ArcInput) -> Result<Arc, String> {
     let (iu, iv, _) = a.plane.axes();
@@ -85,13 +97,9 @@ pub fn make_arc(a: &ArcInput) -> Result<Arc, String> {
         return Err(format!("Zero-radius arc: {points}"));
     }
     if let Centre::Offsets { .. } = a.centre {
-        // LinuxCNC's centre-format tolerance (tests/interp/bad/README.arc-radius-tolerance).
-        let t_abs =
-            if a.inch { 2.0 * 0.001 * std::f64::consts::SQRT_2 * 25.4 } else { 2.0 * 0.01 * std::f64::consts::SQRT_2 };
-        let t_rel = 0.001;
         let abs_err = (r0 - r1).abs();
         let rel_err = abs_err / r0.max(r1);
-        if abs_err > 100.0 * t_abs || (abs_err > t_abs && rel_err > t_rel) {
+        if !radii_agree(r0, r1, a.inch) {
             return Err(format!(
                 "Radius to end of arc differs from radius to start: {points} abs_err={} rel_err={:.4}%",
                 fmt_g4(p(abs_err)),

@@ -15,7 +15,7 @@ mod state;
 mod trace;
 mod words;
 
-pub use arc::fmt_g4;
+pub use arc::{fmt_g4, radii_agree};
 pub use offsets::ToolTable;
 pub use spline::linuxcnc_knots;
 
