@@ -3,10 +3,11 @@
 //! their own, each motion as one block in absolute machine coordinates (mm, `DECIMALS` fixed
 //! digits): G0/G1 with every axis it moves, arcs as G2/G3 with I J K from their start (and
 //! their plane code; a spiral whose radii differ beyond LinuxCNC's mm tolerance, an inch arc
-//! within its inch one, as the fewest pieces of it about its centre that are each within it), splines as the interpreter keeps them (a cubic Bezier as G5, a
-//! quadratic one as G5.1, other NURBS as G5.2 ... G5.3 where their knots are LinuxCNC's and
-//! as G6.2 with their knots otherwise). Feed moves keep their feed mode: G93 blocks with
-//! their F, the others in G94 with F in mm/min, written when it changes.
+//! within its inch one, as the fewest pieces of it about its centre that are each within
+//! it), splines as the interpreter keeps them (a cubic Bezier as G5, a quadratic one as
+//! G5.1, other NURBS as G5.2 ... G5.3 where their knots are LinuxCNC's and as G6.2 with
+//! their knots otherwise). Feed moves keep their feed mode: G93 blocks with their F, the
+//! others in G94 with F in mm/min, written when it changes.
 
 use crate::geometry::{Arc, Curve, Nurbs, Plane, Vec3};
 use crate::interp::{Feed, Move, Traced, linuxcnc_knots, radii_agree};
