@@ -108,7 +108,8 @@ pub(super) fn repeat(motion: u32, h: &Hole, steps: &mut Vec<Step>) {
             // Back boring: beside the hole the spindle is stopped and oriented, the tool goes down
             // through the hole at the rapid, under the hole the spindle starts and the tool feeds
             // up to K and back; stopped and oriented again, it leaves the way it came.
-            // ORIENT_SPINDLE(0, 0, 2) is what `M19 R0 P2` makes (`cycle.rs` refuses M4's 3).
+            // ORIENT_SPINDLE(0, 0, 2) is what `M19 R0 P2` makes where the INI's ORIENT_OFFSET is 0
+            // (M19 adds it, G87 does not); `cycle.rs` refuses M4's mode 3.
             steps.push(Step::Rapid(beside(h.r)));
             steps.push(Step::Pass("M5"));
             steps.push(Step::Pass("M19 R0 P2"));
