@@ -423,12 +423,18 @@ mod tests {
             &format!("{head}M4\nG99 G74 X1 Z-1 R2\nM2\n"),
             "r0,0,10 r1,0,10 r1,0,2 M50 P0 M51 P0 f1,0,-1 M5 M3 f1,0,2 M5 M4 M50 P1 M51 P1",
         );
-        // An override off before the cycle stays off after it; L repeats in G91; P stays from
-        // the cycle before.
+        // An override off before the cycle stays off after it (M49, then M50 turns the feed's
+        // on); L repeats in G91; no dwell for P0.
         check(
             &format!("{head}M3 M49\nM50\nG99 G91 G84 X1 Z-3 R-8 L2 P0\nM2\n"),
             "r0,0,10 r1,0,10 r1,0,2 M50 P0 M51 P0 f1,0,-1 M5 M4 f1,0,2 M5 M3 M50 P1 \
              r2,0,2 M50 P0 M51 P0 f2,0,-1 M5 M4 f2,0,2 M5 M3 M50 P1",
+        );
+        // G84 takes the P of the cycle before, across G80 (rs274: DWELL(0.7) in both).
+        check(
+            &format!("{head}M3\nG82 X1 Z-1 R2 P0.7\nG80\nG84 X2 Z-1 R2\nM2\n"),
+            "r0,0,10 r1,0,10 r1,0,2 f1,0,-1 G4 P0.7 r1,0,2 r2,0,2 M50 P0 M51 P0 f2,0,-1 M5 M4 G4 P0.7 f2,0,2 M5 M3 \
+             M50 P1 M51 P1",
         );
     }
 
