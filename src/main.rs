@@ -172,6 +172,18 @@ pub struct ShapeArgs {
     /// dense too, from there (a LinuxCNC job checks the machine stands there before it plays).
     #[arg(long, value_name = "X,Y,Z|home", value_parser = parse_start)]
     pub start: Option<StartArg>,
+    /// `hold`: tool changes and pauses (T, M6, M0, M1, M60) leave the machine where it
+    /// stands, its drives holding, so the post goes on from the state before them (a machine
+    /// whose tool change does not move the axes, as `linuxcnc-config` writes it); `unknown`:
+    /// the state after them is not known and the next rapid is the controller's.
+    #[arg(long, value_enum, default_value_t = PausesArg::Unknown)]
+    pub pauses: PausesArg,
+}
+
+#[derive(ValueEnum, Clone, Copy, PartialEq, Eq)]
+pub enum PausesArg {
+    Unknown,
+    Hold,
 }
 
 #[derive(Clone, Copy)]

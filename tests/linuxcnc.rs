@@ -63,8 +63,8 @@ fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Op
     Some((rows, String::from_utf8_lossy(&out.stderr).into_owned()))
 }
 
-/// The job as the harness wrote it (`--start home`: the machine stands where homing left it),
-/// computed here again.
+/// The job as the harness wrote it (`--start home --pauses hold`: the machine stands where
+/// homing left it, and a tool change leaves it there), computed here again.
 fn computed(sample: &Path, profile: &Profile) -> (PostOutput, Job) {
     let src = std::fs::read_to_string(sample).unwrap();
     let [x, y, z] = gcode_reshape::linuxcnc::home(profile);
@@ -72,6 +72,7 @@ fn computed(sample: &Path, profile: &Profile) -> (PostOutput, Job) {
         interp: gcode_reshape::interp::Options {
             dialect: profile.dialect,
             start: Some(gcode_reshape::geometry::Vec3::new(x, y, z)),
+            pauses_hold: true,
             ..Default::default()
         },
         ..Default::default()
@@ -230,4 +231,18 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     assert!((last[0] - stop[0] - 1.0).abs() < 1e-6 && last[1] == stop[1], "{stop:?} -> {last:?}");
     assert!(said.contains("M100: stopped by signal"), "{said}");
     assert!(said.contains("\"mdi_moved_mm\": [1.0, 0.0, 0.0]"), "LinuxCNC drives the joints again: {said}");
+}
+
+/// A CAM program's start: a tool change, then the first rapid. The configuration's M6 does not
+/// move the machine, so with `--pauses hold` (the harness's default) the state before it holds
+/// and the first rapid is a stream too: the cut after it is on the path (0.15 um here; with
+/// the controller's own G0 after an unknown state it was 39.5 um).
+#[test]
+fn a_tool_change_in_place_keeps_the_machine_state() {
+    let src =
+        "G21 G90 G17 G94\nT1 M6\nS8000 M3\nG0 X10 Y5 Z2\nG1 Z-1 F300\nG1 X30 Y10 F1500\nG1 X10 Y20\nG0 Z5\nM5\nM30\n";
+    let path = std::env::temp_dir().join(format!("gr-linuxcnc-{}-m6.nc", std::process::id()));
+    std::fs::write(&path, src).unwrap();
+    check(path.to_str().unwrap(), "machines/paper-test1.toml", "m6");
+    let _ = std::fs::remove_file(&path);
 }

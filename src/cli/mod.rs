@@ -22,7 +22,7 @@ use gcode_reshape::pipeline::post::PostOptions;
 use gcode_reshape::reshape::Method;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::{FrictionArg, MethodArg, PostArgs, RapidsArg, ShapeArgs, StartArg};
+use crate::{FrictionArg, MethodArg, PausesArg, PostArgs, RapidsArg, ShapeArgs, StartArg};
 
 /// A job failed; its diagnostics have been printed to stderr.
 #[derive(Debug)]
@@ -270,6 +270,7 @@ pub fn shape_options(shape: &ShapeArgs, machine: &Path, profile: &Profile) -> Re
                 };
                 gcode_reshape::geometry::Vec3::new(x, y, z)
             }),
+            pauses_hold: shape.pauses == PausesArg::Hold,
             ..Default::default()
         },
         subs: Default::default(),

@@ -45,6 +45,10 @@ pub struct Options {
     /// dense like any other (SPEC.md: a dense section always starts where the machine is
     /// known to stand). `None`: not known; the first positioning move is the controller's.
     pub start: Option<crate::geometry::Vec3>,
+    /// Tool changes and pauses (T, M6, M0, M1, M60) leave the machine where it stands, its
+    /// drives holding (`--pauses hold`): the machine's state stays known through them, so
+    /// the rapid after them is dense too. Off: each makes the state unknown (SPEC.md).
+    pub pauses_hold: bool,
 }
 
 /// How G0 rapids reach the machine (`--rapids`, SPEC.md "The whole timeline").
@@ -432,6 +436,15 @@ mod tests {
         let Some(Item::Section(s)) = t.items.iter().find(|i| matches!(i, Item::Section(_))) else { panic!() };
         assert_eq!(s.start, Vec3::new(0.0, 0.0, 50.0));
         assert!(s.moves.iter().all(|m| m.feed == Feed::Rapid));
+        // A tool change makes the state unknown again, unless it holds the machine in place.
+        let src = "G21 G90\nG0 X10 Y5 Z2\nT1 M6\nG0 X20\nG1 X30 F600\nM30\n";
+        let (p, _) = crate::syntax::parse(src);
+        let (t, _) = interpret(&p, src, &Options { start, ..Options::default() });
+        assert!(t.items.iter().any(|i| matches!(i, Item::Event(Event::Unknown))));
+        assert_eq!(sections(&t), 2);
+        let (t, _) = interpret(&p, src, &Options { start, pauses_hold: true, ..Options::default() });
+        assert!(!t.items.iter().any(|i| matches!(i, Item::Event(Event::Unknown))));
+        assert_eq!(sections(&t), 3);
     }
 
     #[test]

@@ -449,11 +449,12 @@ impl<'a> Interp<'a> {
     /// stops and ends (M0, M1, M2, M30, M60) after the block's motion.
     fn tool_and_m_words(&mut self, w: &Words, e: &mut Effect) {
         e.stop |= w.has(b'T');
-        if w.has(b'T') || w.has_m(&[6]) {
+        let hold = self.options.pauses_hold;
+        if (w.has(b'T') || w.has_m(&[6])) && !hold {
             self.unknown_after(e);
         }
         for (code, word) in w.ms() {
-            if matches!(code, 0 | 1 | 60) {
+            if matches!(code, 0 | 1 | 60) && !hold {
                 self.unknown_after(e);
             }
             if matches!(code, 0 | 1 | 2 | 30 | 60) {
