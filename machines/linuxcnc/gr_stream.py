@@ -2,10 +2,13 @@
 machines/linuxcnc/gr_stream.py, its FIFO depth filled in).
 
 A stream file (JOB.N.stream beside the program JOB.ngc) holds `#` lines, one naming the
-columns (`# columns: x y z s active feed`), then one row per servo period: each joint's
+columns (`# columns: x y z s active feed d0 a0`), then one row per servo period: each joint's
 position in program coordinates (mm), the S in force (`=`: the one in force when the stream
-starts), `active` (1: the stream drives the joints) and `feed` (1: the row belongs to a feed
-move of the program).
+starts), `active` (1: the stream drives the joints and the outputs), `feed` (1: the row
+belongs to a feed move of the program), then the value of each output the section sets
+(`dP`: digital output P, 0 or 1; `aE`: analog output E; `=`: the one in force when the stream
+starts). The streamer plays every output: the joints, S, active, feed, NUM_DIO digital
+outputs, NUM_AIO analog ones.
 """
 import os
 import subprocess
@@ -17,6 +20,9 @@ import linuxcnc
 
 # Rows the streamer's FIFO holds (`loadrt streamer depth=` of the configuration's HAL file).
 STREAM_DEPTH = {{DEPTH}}
+# Motion's outputs ([EMCMOT] NUM_DIO, NUM_AIO), each a column of the streamer after `feed`.
+NUM_DIO = {{NUM_DIO}}
+NUM_AIO = {{NUM_AIO}}
 # How far motion may stand from the stream's start or end at a hand-over, mm.
 TOL_MM = 1e-6
 AXIS_LETTERS = "xyzabcuvw"
@@ -68,26 +74,50 @@ def stream_path(program, n):
 
 
 def read_stream(path):
-    """(axis letters, quantum of its digits in mm, rows): each row the axes' floats, the S
-    (None for `=`), active and feed; refuses a file without its columns line."""
-    axes, quantum, rows = None, 0.0, []
+    """(axis letters, quantum of its digits in mm, rows, outputs): each row the axes' floats,
+    the S (None for `=`), active, feed and each output's value (None for `=`); outputs the
+    (digital, index) of each output column. Refuses a file without its columns line."""
+    axes, quantum, rows, outputs = None, 0.0, [], []
     with open(path) as f:
         for line in f:
             if line.startswith("# quantum_mm:"):
                 quantum = float(line.split(":", 1)[1])
             elif line.startswith("# columns:"):
                 cols = line.split(":", 1)[1].split()
-                if cols[-3:] != ["s", "active", "feed"]:
+                if "s" not in cols or cols[cols.index("s") : cols.index("s") + 3] != ["s", "active", "feed"]:
                     raise ValueError(f"{path}: unexpected columns {cols}")
-                axes = cols[:-3]
+                axes = cols[: cols.index("s")]
+                for c in cols[len(axes) + 3 :]:
+                    digital, count = c[:1] == "d", NUM_DIO if c[:1] == "d" else NUM_AIO
+                    if c[:1] not in ("d", "a") or not c[1:].isdigit() or int(c[1:]) >= count:
+                        raise ValueError(f"{path}: column {c} is not an output of this configuration")
+                    outputs.append((digital, int(c[1:])))
             elif line.strip() and not line.startswith("#"):
                 rows.append([None if v == "=" else float(v) for v in line.split()])
     if axes is None:
         raise ValueError(f"{path}: no `# columns:` line (not a gcode-reshape stream)")
-    bad = [i for i, r in enumerate(rows) if len(r) != len(axes) + 3 or None in r[: len(axes)]]
+    n = len(axes)
+    bad = [i for i, r in enumerate(rows) if len(r) != n + 3 + len(outputs) or None in r[:n] + r[n + 1 : n + 3]]
     if bad:
-        raise ValueError(f"{path}: row {bad[0] + 1} is not {len(axes)} positions, S, active, feed")
-    return axes, quantum, rows
+        raise ValueError(f"{path}: row {bad[0] + 1} is not {n} positions, S, active, feed and {len(outputs)} outputs")
+    return axes, quantum, rows, outputs
+
+
+def outputs_in_force():
+    """Motion's outputs now: NUM_DIO digital (0/1), then NUM_AIO analog values."""
+    return [1.0 if get(f"motion.digital-out-{i:02d}") else 0.0 for i in range(NUM_DIO)] + [
+        float(get(f"motion.analog-out-{i:02d}")) for i in range(NUM_AIO)
+    ]
+
+
+def streamed_outputs(joints):
+    """The streamer's output pins now (what the stream holds)."""
+    return [float(get(f"streamer.0.pin.{joints + 3 + i}")) for i in range(NUM_DIO + NUM_AIO)]
+
+
+def output_text(values):
+    """The outputs as halstreamer takes them: bits 0/1, then floats."""
+    return ["%d" % (v != 0) for v in values[:NUM_DIO]] + [repr(float(v)) for v in values[NUM_DIO:]]
 
 
 def refuse(code, msg):
@@ -140,7 +170,7 @@ def hand_back_at_once(code, msg, joints):
     wait_for(lambda: not get("motion.motion-enabled"), 5)
     setp("streamer.0.enable", 1)
     wait_for(lambda: get("streamer.0.curr-depth") == 0, 60)
-    push(" ".join(["0"] * (joints + 3)) + "\n")
+    push(" ".join(["0"] * (joints + 3 + NUM_DIO + NUM_AIO)) + "\n")
     wait_for(lambda: not get("gr-select.in0"), 2)
     sets("gr-stream-fault", 0)
     try:

@@ -14,6 +14,8 @@ const INI: &str = include_str!("../../machines/linuxcnc/machine.ini.in");
 const AXIS_INI: &str = include_str!("../../machines/linuxcnc/axis.ini.in");
 const HAL: &str = include_str!("../../machines/linuxcnc/machine.hal.in");
 const JOINT_HAL: &str = include_str!("../../machines/linuxcnc/joint.hal.in");
+const DOUT_HAL: &str = include_str!("../../machines/linuxcnc/dout.hal.in");
+const AOUT_HAL: &str = include_str!("../../machines/linuxcnc/aout.hal.in");
 const DRIVE_SIM: &str = include_str!("../../machines/linuxcnc/drive-sim.hal.in");
 const DRIVE_PID: &str = include_str!("../../machines/linuxcnc/drive-pid.hal.in");
 const LOG_HAL: &str = include_str!("../../machines/linuxcnc/log.hal.in");
@@ -21,6 +23,10 @@ const M100: &str = include_str!("../../machines/linuxcnc/M100");
 const M101: &str = include_str!("../../machines/linuxcnc/M101");
 const STREAM_PY: &str = include_str!("../../machines/linuxcnc/gr_stream.py");
 
+/// Motion's digital and analog outputs (`[EMCMOT] NUM_DIO`, `NUM_AIO`: LinuxCNC's default 4
+/// each), M62-M65 P0-3 and M67/M68 E0-3; a stream carries each along a cut.
+pub const DIGITAL_OUTPUTS: usize = 4;
+pub const ANALOG_OUTPUTS: usize = 4;
 /// Rows the streamer's FIFO holds ahead of the one playing (M100 refills it while it plays).
 pub const STREAM_DEPTH: usize = 16384;
 /// Travel written where the profile has no `travel_mm`: soft limits that never bind.
@@ -186,6 +192,21 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
             ],
         ));
     }
+    // Each output: what the machine sees (gr-dout-NN, gr-aout-NN) is the stream's column while
+    // a stream plays, motion's pin otherwise. The streamer's pins: the joints, S, active, feed,
+    // then the digital outputs, then the analog ones.
+    let dout_pin = axes.len() + 3;
+    let aout_pin = dout_pin + DIGITAL_OUTPUTS;
+    let mut outputs_hal = String::new();
+    for i in 0..DIGITAL_OUTPUTS {
+        let values = [("NN", format!("{i:02}")), ("PIN", (dout_pin + i).to_string())];
+        outputs_hal.push_str(&fill(DOUT_HAL, &values));
+    }
+    for i in 0..ANALOG_OUTPUTS {
+        let values = [("NN", format!("{i:02}")), ("PIN", (aout_pin + i).to_string())];
+        outputs_hal.push_str(&fill(AOUT_HAL, &values));
+    }
+    let aout_mux: Vec<String> = (0..ANALOG_OUTPUTS).map(|i| format!("gr-aout-mux-{i:02}")).collect();
     let letters: Vec<String> = axes.iter().map(|&(a, _)| AXIS_NAMES[a].to_string()).collect();
     let keys: Vec<&str> = axes.iter().map(|&(a, _)| AXIS_KEYS[a]).collect();
     let per_axis = |parts: &[&str]| {
@@ -206,6 +227,8 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
             ("JOINTS", axes.len().to_string()),
             ("TRAJ_VEL", max(|ax| ax.vel_max_mm_s).to_string()),
             ("TRAJ_ACC", max(|ax| ax.acc_max_mm_s2).to_string()),
+            ("NUM_DIO", DIGITAL_OUTPUTS.to_string()),
+            ("NUM_AIO", ANALOG_OUTPUTS.to_string()),
             ("AXES", axis_ini),
         ],
     );
@@ -216,7 +239,13 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
             ("NAME", name.clone()),
             ("VERSION", version.clone()),
             ("DEPTH", STREAM_DEPTH.to_string()),
-            ("CFG", format!("{}fbb", "f".repeat(axes.len()))),
+            (
+                "CFG",
+                format!("{}fbb{}{}", "f".repeat(axes.len()), "b".repeat(DIGITAL_OUTPUTS), "f".repeat(ANALOG_OUTPUTS)),
+            ),
+            ("DOUT_MUX", ["bb2"; DIGITAL_OUTPUTS].join(",")),
+            ("AOUT_MUX", aout_mux.join(",")),
+            ("OUTPUTS", outputs_hal),
             ("SPEED", axes.len().to_string()),
             ("ACTIVE", (axes.len() + 1).to_string()),
             ("FEED", (axes.len() + 2).to_string()),
@@ -233,7 +262,18 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
         file(format!("{name}.tbl"), "T1 P1 Z0 D0 ;placeholder\n", false),
         file("M100".into(), M100, true),
         file("M101".into(), M101, true),
-        file("gr_stream.py".into(), &fill(STREAM_PY, &[("DEPTH", STREAM_DEPTH.to_string())]), false),
+        file(
+            "gr_stream.py".into(),
+            &fill(
+                STREAM_PY,
+                &[
+                    ("DEPTH", STREAM_DEPTH.to_string()),
+                    ("NUM_DIO", DIGITAL_OUTPUTS.to_string()),
+                    ("NUM_AIO", ANALOG_OUTPUTS.to_string()),
+                ],
+            ),
+            false,
+        ),
     ];
     if pid {
         files.push(file(log_name, &log_hal(&name, &version, &keys), false));
@@ -321,6 +361,8 @@ mod tests {
                 "MIN_FERROR = 0.15",
                 "MIN_LIMIT = -100000",
                 "HALFILE = paper-test1.hal",
+                "NUM_DIO = 4",
+                "NUM_AIO = 4",
             ],
         );
         let hal = text(&files, "paper-test1.hal");
@@ -328,14 +370,28 @@ mod tests {
         check(
             hal,
             &[
-                "loadrt streamer depth=16384 cfg=ffffbb",
+                "loadrt streamer depth=16384 cfg=ffffbbbbbbffff",
+                "loadrt [EMCMOT]EMCMOT servo_period_nsec=[EMCMOT]SERVO_PERIOD num_joints=[KINS]JOINTS num_dio=[EMCMOT]NUM_DIO num_aio=[EMCMOT]NUM_AIO",
+                "loadrt mux_generic config=bb2,bb2,bb2,bb2",
                 "net gr-stream-speed  streamer.0.pin.3 => gr-spindle.in1",
                 "net gr-stream-active streamer.0.pin.4 => gr-select.in0",
                 "net gr-stream-feed   streamer.0.pin.5 => gr-feed.in1",
                 "net gr-fb-z       gr-fb-z.out => joint.2.motor-pos-fb",
                 "loadrt sum2 names=gr-back-x,gr-fb-x,gr-back-y,gr-fb-y,gr-back-z,gr-fb-z",
+                // Each output: the stream's column while it plays, motion's pin otherwise.
+                "net gr-motion-dout-00 motion.digital-out-00 => mux-gen.00.in-bit-00",
+                "net gr-stream-dout-00 streamer.0.pin.6 => mux-gen.00.in-bit-01",
+                "net gr-selected          => mux-gen.03.sel-bit-00",
+                "net gr-dout-03        mux-gen.03.out-bit",
+                "net gr-motion-aout-00 motion.analog-out-00 => gr-aout-mux-00.in0",
+                "net gr-stream-aout-00 streamer.0.pin.10 => gr-aout-mux-00.in1",
+                "net gr-stream-aout-03 streamer.0.pin.13 => gr-aout-mux-03.in1",
+                "net gr-aout-03        gr-aout-mux-03.out",
+                "addf gr-aout-mux-01 servo-thread",
+                "addf mux-gen.02 servo-thread",
             ],
         );
+        check(text(&files, "gr_stream.py"), &["NUM_DIO = 4", "NUM_AIO = 4"]);
         assert_eq!(files, config(&profile).unwrap(), "the same configuration every time");
     }
 
@@ -354,7 +410,8 @@ mod tests {
         check(
             &files[1].text,
             &[
-                "loadrt streamer depth=16384 cfg=fffbb",
+                "loadrt streamer depth=16384 cfg=fffbbbbbbffff",
+                "net gr-stream-dout-00 streamer.0.pin.5 => mux-gen.00.in-bit-01",
                 "net gr-motion-z   joint.1.motor-pos-cmd => gr-drive-z.in0 gr-back-z.in0",
             ],
         );
@@ -380,7 +437,7 @@ mod tests {
             hal,
             &[
                 "loadrt pid names=gr-pid-x,gr-pid-z",
-                "loadrt mux2 names=gr-spindle,gr-drive-x,gr-gate-x,gr-drive-z,gr-gate-z",
+                "loadrt mux2 names=gr-spindle,gr-drive-x,gr-gate-x,gr-drive-z,gr-gate-z,gr-aout-mux-00,gr-aout-mux-01,gr-aout-mux-02,gr-aout-mux-03",
                 "addf gr-pid-z.do-pid-calcs servo-thread",
                 "setp gr-pid-z.Dgain 12.5",
                 "setp gr-pid-x.Pgain 1000",
