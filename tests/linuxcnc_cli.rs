@@ -45,7 +45,7 @@ fn the_job_is_the_program_and_its_streams() {
     assert!(!program.lines().any(|l| l.starts_with("G1 ")), "no dense block is left");
     // A job that fails writes nothing and leaves the old one as it was.
     let bad = dir.join("bad.nc");
-    std::fs::write(&bad, "G21 G90\nG0 X0 Y0\nG1 X1 F6000\nM62 P1\nG1 X2\nM30\n").unwrap();
+    std::fs::write(&bad, "G21 G90\nG0 X0 Y0\nG1 X1 F6000\nM62 P9\nG1 X2\nM30\n").unwrap();
     let out = run(&[
         "linuxcnc",
         bad.to_str().unwrap(),
@@ -56,7 +56,8 @@ fn the_job_is_the_program_and_its_streams() {
     ]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("bad.nc:5:1: error: `M62 P1` sets a motion-synchronised output")
+        String::from_utf8_lossy(&out.stderr)
+            .contains("bad.nc:5:1: error: `M62 P9` along a streamed cut: P names digital output 9")
     );
     assert_eq!(std::fs::read_to_string(&job).unwrap(), program);
     assert_eq!(names(&dir).len(), 5, "{:?}", names(&dir));

@@ -8,9 +8,17 @@
 //! so whatever the post puts around a section (passthrough, rapids, dwells) is kept. The
 //! section's written digits are the stream's: each row holds the positions the dense block
 //! would command, in mm, the S in force (an S word along the cut rides on the stream, as on
-//! the dense block at its instant), then `active` = 1 and `feed`; one last row repeats the end
-//! with feed = 0 (the hold until M101).
+//! the dense block at its instant), then `active` = 1 and `feed`, then one column per output
+//! the section sets (`d<P>` for M62-M65 P, `a<E>` for M67/M68 E; `outputs.rs` says at which
+//! row each takes effect); one last row repeats the end with feed = 0 (the hold until M101).
+//! `=` in the S or an output column is the value in force when the stream starts, which M100
+//! reads from LinuxCNC. The section's output lines are dropped from the program (the stream
+//! plays them at their samples); after the catch-up `G0` the immediate `M64`/`M65`/`M68` of
+//! the stream's last values stand before `M101`, so that LinuxCNC's own outputs hold them when
+//! the drives and outputs are handed back (the catch-up `G0` is the motion that takes any
+//! synchronised output still queued from before the section, so they come after it).
 
+use super::outputs::{self, Along, Output, Waiting};
 use crate::diag::Diagnostic;
 use crate::emit::{self, push_fixed, push_shortest};
 use crate::interp::{Feed, Inline, Section};
@@ -47,8 +55,8 @@ pub fn stream_name(program: &str, n: usize) -> String {
 
 /// The job from `post`'s text and sections: `sections` the interpreter's motion sections and
 /// `outputs` what `post` kept of each (`Keep::Sections`), in program order; `program` the file
-/// name the job is written to (for the streams' headers). A section that sets S or a
-/// motion-synchronised output along its cut is refused: the stream does not carry them yet.
+/// name the job is written to (for the streams' headers). A section that sets an output the
+/// stream cannot carry (beyond the configuration's outputs, a word missing) is refused.
 pub fn job(
     text: &str,
     sections: &[&Section],
@@ -72,14 +80,17 @@ pub fn job(
     let is_dense = |line: &str| line.starts_with("G1 ") && line.split_whitespace().any(|w| w == feed_word);
     let mut out = String::with_capacity(text.len() / 8 + 1024);
     let mut streams = Vec::new();
+    let mut waiting = Waiting::default();
     let mut lines = text.split_inclusive('\n');
     while let Some(line) = lines.next() {
         out.push_str(line);
         if line.trim_end() != "G93" || dense.peek().is_none() {
+            waiting.read(line);
             continue;
         }
-        // The emitter's G93 is the one whose next line past the comments is a dense block.
-        let mut ahead = lines.clone().skip_while(|l| !is_dense(l) && is_comment(l));
+        // The emitter's G93 is the one whose next line past the comments and outputs is a
+        // dense block.
+        let mut ahead = lines.clone().skip_while(|l| !is_dense(l) && (is_comment(l) || is_output(l)));
         if !ahead.next().is_some_and(is_dense) {
             continue;
         }
@@ -90,20 +101,22 @@ pub fn job(
             let l = lines.next().expect("the emitter writes one dense block per command sample");
             if is_dense(l) {
                 seen += 1;
-            } else {
+            } else if is_comment(l) {
                 out.push_str(l);
             }
         }
         let n = streams.len() + 1;
-        let stream = stream(s, o, profile, program, n);
+        let (stream, hand_over) = stream(s, o, &waiting.take(), profile, program, n);
         out.push_str(&format!("M100 P{n} Q{}\n", stream.rows));
         // The last S along the cut becomes LinuxCNC's own before the drives are handed back
-        // (the stream holds it meanwhile), so that nothing changes at the hand-over.
+        // (the stream holds it meanwhile), so that nothing changes at the hand-over; so do
+        // the outputs' last values, after the motion that takes the queued ones.
         if let Some(p) = s.inline.iter().rev().find(|p| p.kind == Inline::Spindle) {
             out.push_str(p.pass.text.trim());
             out.push('\n');
         }
         out.push_str(&catch_up(s, o.command(), profile.decimals));
+        out.push_str(&hand_over);
         out.push_str("M101\n");
         streams.push(stream);
     }
@@ -111,22 +124,32 @@ pub fn job(
     Ok(Job { program: out, streams })
 }
 
-/// What the stream route cannot play of a section: motion-synchronised outputs along the cut.
+/// The outputs a section sets along its cut, or why the stream cannot carry one (located at the
+/// move after it).
+fn along(s: &Section) -> Result<Vec<(usize, Output)>, Diagnostic> {
+    let mut found = Vec::new();
+    for p in s.inline.iter().filter(|p| p.kind == Inline::Line && !is_comment(&p.pass.text)) {
+        let (outputs, _) = outputs::read_line(&p.pass.text);
+        for o in outputs {
+            let o = o.map_err(|why| {
+                let m = &s.moves[p.after_moves.min(s.moves.len() - 1)];
+                Diagnostic::error(
+                    m.span,
+                    format!("`{}` along a streamed cut: {why}", p.pass.text.trim()),
+                )
+                .with_hint(
+                    "use an output the configuration streams, or run the plain program of `gcode-reshape post` (dense G1 blocks)",
+                )
+            })?;
+            found.push((p.after_moves, o));
+        }
+    }
+    Ok(found)
+}
+
+/// What the stream cannot play of a section: an output it cannot carry.
 fn refusal(s: &Section) -> Option<Diagnostic> {
-    let p = s.inline.iter().find(|p| p.kind == Inline::Line && !is_comment(&p.pass.text))?;
-    let m = &s.moves[p.after_moves.min(s.moves.len() - 1)];
-    Some(
-        Diagnostic::error(
-            m.span,
-            format!(
-                "`{}` sets a motion-synchronised output along a streamed cut, which a LinuxCNC job does not play yet",
-                p.pass.text.trim()
-            ),
-        )
-        .with_hint(
-            "set it before or after the cut, or run the plain program of `gcode-reshape post` (dense G1 blocks)",
-        ),
-    )
+    along(s).err()
 }
 
 /// A line that is only a comment (and perhaps an N word).
@@ -146,12 +169,26 @@ fn is_comment(line: &str) -> bool {
     rest.is_empty() || (rest.starts_with(['N', 'n']) && rest[1..].trim().chars().all(|c| c.is_ascii_digit()))
 }
 
+/// A line the emitter writes for an output along a cut (`M62 P0`, `M67 E0 Q50`).
+fn is_output(line: &str) -> bool {
+    matches!(line.get(..4), Some("M62 " | "M63 " | "M64 " | "M65 " | "M67 " | "M68 "))
+}
+
 /// A section is a cut unless every move of it is a rapid.
 fn is_feed(s: &Section) -> bool {
     !s.moves.iter().all(|m| m.feed == Feed::Rapid)
 }
 
-fn stream(s: &Section, o: &SectionOutput, profile: &Profile, program: &str, n: usize) -> Stream {
+/// Stream `n` of section `s` (`waiting`: the synchronised outputs queued before it) and the
+/// lines that hand its outputs' last values to LinuxCNC.
+fn stream(
+    s: &Section,
+    o: &SectionOutput,
+    waiting: &[Output],
+    profile: &Profile,
+    program: &str,
+    n: usize,
+) -> (Stream, String) {
     let cmd = o.command();
     let feed = is_feed(s);
     let axes: Vec<usize> = (0..AXES).filter(|&a| profile.axes[a].is_some()).collect();
@@ -166,30 +203,45 @@ fn stream(s: &Section, o: &SectionOutput, profile: &Profile, program: &str, n: u
         profile.period_ms
     ));
     text.push_str(&format!("# quantum_mm: {}\n", 1.0 / pow / scale));
-    let columns: Vec<&str> = axes.iter().map(|&a| AXIS_KEYS[a]).collect();
-    text.push_str(&format!("# columns: {} s active feed\n", columns.join(" ")));
     // The S in force at each row: `=` (the one in force when the stream starts, which M100
     // reads from LinuxCNC), then each S along the cut from its instant on: the row where the
     // dense block that carries it starts.
     let done_at = |n: usize| if n == 0 { 0 } else { o.trajectory.move_end_sample.get(n - 1).copied().unwrap_or(0) };
+    // The outputs: the queued ones with the first dense block's step (row 1), those along the
+    // cut at their instant d, synchronised ones at d + 1 (`outputs.rs`).
+    let queued = waiting.iter().map(|&w| (1, w));
+    let inline =
+        along(s).expect("refused before").into_iter().map(|(after, w)| (done_at(after) + usize::from(w.synced), w));
+    let changes: Vec<(usize, Output)> = queued.chain(inline).map(|(row, w)| (row.min(rows - 1), w)).collect();
+    let mut outs = Along::new(&changes);
+    let columns: Vec<&str> = axes.iter().map(|&a| AXIS_KEYS[a]).collect();
+    text.push_str(&format!("# columns: {} s active feed{}\n", columns.join(" "), outs.header()));
+    if !changes.is_empty() {
+        text.push_str(
+            "# d<P>: digital output P (M62-M65), a<E>: analog output E (M67/M68); M62, M63, M67 take effect at the \
+             row after their instant (the next dense block's first step), M64, M65, M68 at it; `=`: in force at the start\n",
+        );
+    }
     let mut spindle = s.inline.iter().filter(|p| p.kind == Inline::Spindle).peekable();
     let mut speed = "=";
-    let row = |text: &mut String, p: &[f64; AXES], speed: &str, feed: bool| {
+    let mut row = |text: &mut String, k: usize, p: &[f64; AXES], speed: &str, feed: bool| {
         for &a in &axes {
             push_shortest(text, emit::written_mm(p[a], s.output.inch, profile.decimals));
             text.push(' ');
         }
         text.push_str(speed);
-        text.push_str(if feed { " 1 1\n" } else { " 1 0\n" });
+        text.push_str(if feed { " 1 1" } else { " 1 0" });
+        outs.push_row(text, k);
+        text.push('\n');
     };
     for (k, p) in cmd.iter().enumerate() {
         while let Some(w) = spindle.next_if(|w| done_at(w.after_moves) <= k) {
             speed = w.pass.text.trim().trim_start_matches(['S', 's']);
         }
-        row(&mut text, p, speed, feed);
+        row(&mut text, k, p, speed, feed);
     }
-    row(&mut text, cmd.last().expect("a dense section has samples"), speed, false);
-    Stream { text, rows, feed }
+    row(&mut text, cmd.len(), cmd.last().expect("a dense section has samples"), speed, false);
+    (Stream { text, rows, feed }, outs.hand_over())
 }
 
 /// The `G0` that takes LinuxCNC's planner from the section's start to its end, written as the
@@ -322,12 +374,76 @@ mod tests {
         assert_eq!(rows.len(), out.sections[0].command().len() + 1);
     }
 
+    /// The plain program's dense blocks before each line of `section` (1-based) that is `what`.
+    fn blocks_before(plain: &str, section: usize, what: &str) -> usize {
+        let body = plain.split("G93\n").nth(section).unwrap().split("G94\n").next().unwrap();
+        let at = body.lines().position(|l| l == what).unwrap_or_else(|| panic!("no {what} in\n{body}"));
+        body.lines().take(at).filter(|l| l.starts_with("G1 ")).count()
+    }
+
+    #[test]
+    fn outputs_along_the_cut_ride_on_the_stream() {
+        let src = "G21 G90\nG0 X0 Y0\nM3 S1000\nM62 P2\nG1 X1 F6000\nM62 P0\nM64 P1\nG1 X2\n\
+                   M67 E0 Q2.5\nM65 P1\nS2000\nG1 X3\nM63 P0\nG0 X0\nM30\n";
+        let (out, job) = post(src).unwrap();
+        let plain = crate::pipeline::post::post(
+            src,
+            &machine::load(PROFILE).unwrap(),
+            &PostOptions { no_reshape: true, ..Default::default() },
+            &mut |_, _| {},
+        )
+        .unwrap()
+        .text;
+        // The plain program writes each output line after the dense blocks of its instant d.
+        let on = blocks_before(&plain, 1, "M62 P0");
+        let later = blocks_before(&plain, 1, "M67 E0 Q2.5");
+        assert_eq!(blocks_before(&plain, 1, "M64 P1"), on);
+        assert!(on > 10 && later > on + 10, "{on} {later}");
+        // The job: the outputs along the cut are the stream's, the queued M62 P2 stays before
+        // it (LinuxCNC's catch-up G0 takes it), the last values are LinuxCNC's before M101.
+        let rows = out.sections[0].command().len() + 1;
+        let expected = format!(
+            "M62 P2\nG93\nM100 P1 Q{rows}\nS2000\nG0 X3.0000\nM64 P0\nM65 P1\nM64 P2\nM68 E0 Q2.5\nM101\nG94\nF6000\n\
+             M63 P0\n(G0 X0)\nG93\nM100 P2 Q{}\nG0 X0.0000\nM65 P0\nM101\nG94\nF6000\nM30\n",
+            out.sections[1].command().len() + 1
+        );
+        assert!(job.program.ends_with(&expected), "{}", job.program);
+        let data = |n: usize| -> Vec<Vec<String>> {
+            let text = &job.streams[n].text;
+            text.lines().filter(|l| !l.starts_with('#')).map(|l| l.split(' ').map(String::from).collect()).collect()
+        };
+        assert!(job.streams[0].text.contains("\n# columns: x y z s active feed d0 d1 d2 a0\n"));
+        // s, d0, d1, d2, a0 of each row: M62/M63/M67 from the row after their instant (the
+        // next dense block's first step), M64/M65 and S at it, the queued M62 P2 at row 1.
+        let cut = data(0);
+        assert_eq!(cut.len(), rows);
+        for (k, r) in cut.iter().enumerate() {
+            let at = |from: usize, before: &str, after: &str| if k >= from { after.to_string() } else { before.into() };
+            let want = [
+                at(later, "=", "2000"),
+                at(on + 1, "=", "1"),
+                if k >= later { "0".into() } else { at(on, "=", "1") },
+                at(1, "=", "1"),
+                at(later + 1, "=", "2.5"),
+            ];
+            assert_eq!(r[3..4].iter().chain(&r[6..]).cloned().collect::<Vec<_>>(), want, "row {k}");
+        }
+        // The dense rapid after the cut takes the queued M63 P0 with its first step.
+        assert!(job.streams[1].text.contains("\n# columns: x y z s active feed d0\n"));
+        let rapid = data(1);
+        assert_eq!(rapid[0][6], "=");
+        assert!(rapid[1..].iter().all(|r| r[6] == "0"));
+    }
+
     #[test]
     fn refuses_what_a_stream_does_not_carry() {
-        let src = "G21 G90\nG0 X0 Y0\nG1 X1 F6000\nM62 P1\nG1 X2\nM30\n";
+        let src = "G21 G90\nG0 X0 Y0\nG1 X1 F6000\nM62 P4\nG1 X2\nM30\n";
         let diags = post(src).unwrap_err();
         assert_eq!(diags.len(), 1);
-        assert!(diags[0].message.contains("`M62 P1` sets a motion-synchronised output"), "{}", diags[0].message);
+        assert_eq!(
+            diags[0].message,
+            "`M62 P4` along a streamed cut: P names digital output 4, and the LinuxCNC configuration streams digital outputs 0-3"
+        );
         assert_eq!(&src[diags[0].span.start..diags[0].span.end], "G1 X2");
     }
 

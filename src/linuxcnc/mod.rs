@@ -1,11 +1,13 @@
 //! LinuxCNC 2.9 as the controller: its configuration made from a profile (`config`), and a job
 //! that plays each dense section as a HAL stream into the joints, sample for sample (`job`),
-//! with everything else of the program run by LinuxCNC's interpreter in order; on pid drives,
-//! the sensor log it records (`capture`).
+//! its S and its digital and analog outputs along the cut with it (`outputs`), with everything
+//! else of the program run by LinuxCNC's interpreter in order; on pid drives, the sensor log it
+//! records (`capture`).
 
 pub mod capture;
 pub mod config;
 pub mod job;
+pub mod outputs;
 
 use crate::diag::Diagnostic;
 use crate::interp::{Item, Section};
