@@ -26,14 +26,23 @@ mod present;
 struct Row {
     pos: [String; AXES],
     feed: bool,
+    /// The signals of `GR_PLAY_PINS`, in its order, as halsampler printed them.
+    extra: Vec<String>,
 }
 
 fn play(sample: &str, machine: &str, name: &str) -> Option<Vec<Row>> {
-    play_with(sample, machine, name, None).map(|(rows, _)| rows)
+    play_with(sample, machine, name, None, &[]).map(|(rows, _)| rows)
 }
 
-/// `play`, with `GR_PLAY_EVENT` when given: the rows and play's stderr.
-fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Option<(Vec<Row>, String)> {
+/// `play`, with `GR_PLAY_EVENT` when given and the HAL signals `pins` (`NAME:b` or `NAME:f`)
+/// recorded after SPEC.md's columns: the rows and play's stderr.
+fn play_with(
+    sample: &str,
+    machine: &str,
+    name: &str,
+    event: Option<&str>,
+    pins: &[&str],
+) -> Option<(Vec<Row>, String)> {
     if !present::linuxcnc_here() {
         return None;
     }
@@ -43,6 +52,7 @@ fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Op
         .arg(&csv)
         .env("GCODE_RESHAPE", env!("CARGO_BIN_EXE_gcode-reshape"))
         .env("GR_PLAY_EVENT", event.unwrap_or(""))
+        .env("GR_PLAY_PINS", pins.join(" "))
         .current_dir(ROOT)
         .output()
         .expect("tests/linuxcnc/play runs");
@@ -50,14 +60,19 @@ fn play_with(sample: &str, machine: &str, name: &str, event: Option<&str>) -> Op
     let text = std::fs::read_to_string(&csv).expect("the capture is written");
     let _ = std::fs::remove_file(&csv);
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("t,x,y,z,feed"));
+    let header: String = std::iter::once("t,x,y,z,feed")
+        .chain(pins.iter().map(|p| p.split(':').next().unwrap()))
+        .collect::<Vec<_>>()
+        .join(",");
+    assert_eq!(lines.next(), Some(header.as_str()));
     let rows: Vec<Row> = lines
         .enumerate()
         .map(|(k, l)| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 5, "row {k}: {l}");
+            assert_eq!(f.len(), 5 + pins.len(), "row {k}: {l}");
             assert_eq!(f[0], format!("{:.6}", k as f64 * 1e-3), "row {k}: one row per servo period");
-            Row { pos: [f[1].into(), f[2].into(), f[3].into()], feed: f[4] == "1" }
+            let extra = f[5..].iter().map(|v| v.to_string()).collect();
+            Row { pos: [f[1].into(), f[2].into(), f[3].into()], feed: f[4] == "1", extra }
         })
         .collect();
     Some((rows, String::from_utf8_lossy(&out.stderr).into_owned()))
@@ -172,7 +187,7 @@ fn helix_on_paper_test1() {
 #[test]
 fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     let (sample, machine) = ("samples/butterfly.nc", "machines/paper-test1.toml");
-    let Some((rows, said)) = play_with(sample, machine, "abort", Some("abort:0.5")) else { return };
+    let Some((rows, said)) = play_with(sample, machine, "abort", Some("abort:0.5"), &[]) else { return };
     let root = PathBuf::from(ROOT);
     let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
     let (out, _) = computed(&root.join(sample), &profile);
@@ -202,4 +217,76 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     assert!((last[0] - stop[0] - 1.0).abs() < 1e-6 && last[1] == stop[1], "{stop:?} -> {last:?}");
     assert!(said.contains("M100: stopped by signal"), "{said}");
     assert!(said.contains("\"mdi_moved_mm\": [1.0, 0.0, 0.0]"), "LinuxCNC drives the joints again: {said}");
+}
+
+/// The plain program's dense blocks before the line `what` of its first section: the instant d
+/// of an output line there (the emitter writes it after the dense blocks of its instant).
+fn blocks_before(plain: &str, what: &str) -> usize {
+    let body = plain.split("G93\n").nth(1).unwrap().split("G94\n").next().unwrap();
+    let at = body.lines().position(|l| l == what).unwrap_or_else(|| panic!("no {what} in the first section"));
+    body.lines().take(at).filter(|l| l.starts_with("G1 ")).count()
+}
+
+/// The rows from `from` on where column `c` of the extra signals changes.
+fn changes(rows: &[Row], c: usize, from: usize) -> Vec<usize> {
+    (from.max(1)..rows.len()).filter(|&k| rows[k].extra[c] != rows[k - 1].extra[c]).collect()
+}
+
+#[test]
+fn outputs_and_s_along_a_cut_change_at_their_samples() {
+    // A laser or plasma cut: the power (M68 E0) and a gate queued (M62 P2) before it; along it a
+    // synchronised gate (M62 P0), an immediate output (M64/M65 P1), a synchronised analog
+    // value (M67 E0) and a new S at one instant; M63 P0 after it, taken by the dense rapid.
+    let src = "G21 G90 G17\nG0 X0 Y0 Z0\nM3 S1000\nM68 E0 Q1.5\nM62 P2\nG1 X1 F6000\nM62 P0\nM64 P1\nG1 X2\n\
+               M67 E0 Q2.5\nM65 P1\nS2000\nG1 X3 Y1\nM63 P0\nG0 X0 Y0\nM30\n";
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("linuxcnc-outputs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sample = dir.join("outputs.nc");
+    std::fs::write(&sample, src).unwrap();
+    let machine = "machines/paper-test1.toml";
+    let pins = ["gr-dout-00:b", "gr-dout-01:b", "gr-dout-02:b", "gr-aout-00:f", "gr-spindle-speed:f"];
+    let Some((rows, said)) = play_with(sample.to_str().unwrap(), machine, "outputs", None, &pins) else { return };
+    let profile = machine::load(&std::fs::read_to_string(Path::new(ROOT).join(machine)).unwrap()).unwrap();
+    let (out, job) = computed(&sample, &profile);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(job.streams.len(), 2, "the cut and the dense rapid back");
+    // The cut is the capture's one run of feed rows (its samples as computed); the rapid, the
+    // next stretch of rows that holds its command.
+    let runs = feed_runs(&rows);
+    assert_eq!(runs.len(), 1, "{said}");
+    let (cut, len) = runs[0];
+    let cmd = |n: usize| -> Vec<[String; AXES]> {
+        out.sections[n]
+            .command()
+            .iter()
+            .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, false, profile.decimals) + 0.0)))
+            .collect()
+    };
+    assert_eq!(len, cmd(0).len());
+    let rapid_cmd = cmd(1);
+    let rapid = (cut + len..rows.len())
+        .find(|&k| {
+            k + rapid_cmd.len() <= rows.len() && rapid_cmd.iter().enumerate().all(|(i, p)| rows[k + i].pos == *p)
+        })
+        .expect("the rapid's stream is in the capture");
+    let (on, later) = (blocks_before(&out.text, "M62 P0"), blocks_before(&out.text, "M67 E0 Q2.5"));
+    assert_eq!(blocks_before(&out.text, "M64 P1"), on);
+    assert_eq!(blocks_before(&out.text, "M65 P1"), later);
+    assert!(on > 10 && later > on + 10, "{on} {later}");
+    // Before the stream the values set before the section (the queued M62 P2 not yet taken).
+    let before: Vec<&str> = rows[cut - 1].extra.iter().map(String::as_str).collect();
+    assert_eq!(before, ["0", "0", "0", "1.500000", "1000.000000"]);
+    // From the stream's start on, each change at its row: M62/M63/M67 at the row after their
+    // instant (the next dense block's first step; the queued ones: row 1), M64/M65 and S at it;
+    // nothing at the hand-overs. The spindle stops at M30, after the rapid's hand-over.
+    assert_eq!(changes(&rows, 0, cut), [cut + on + 1, rapid + 1], "gr-dout-00");
+    assert_eq!(changes(&rows, 1, cut), [cut + on, cut + later], "gr-dout-01");
+    assert_eq!(changes(&rows, 2, cut), [cut + 1], "gr-dout-02");
+    assert_eq!(changes(&rows, 3, cut), [cut + later + 1], "gr-aout-00");
+    let speed = changes(&rows, 4, cut);
+    assert_eq!(speed[0], cut + later, "S along the cut at its sample: {speed:?}");
+    assert!(speed[1..].iter().all(|&k| k > rapid + rapid_cmd.len()) && speed.len() <= 2, "{speed:?}");
+    let at = |k: usize| rows[k].extra.iter().map(String::as_str).collect::<Vec<_>>();
+    assert_eq!(at(cut + later + 1), ["1", "0", "1", "2.500000", "2000.000000"]);
+    assert_eq!(at(rapid + rapid_cmd.len()), ["0", "0", "1", "2.500000", "2000.000000"]);
 }

@@ -1,14 +1,16 @@
 """tests/linuxcnc/play's last step: halsampler's rows to CAPTURE.csv (SPEC.md "LinuxCNC").
 
-usage: capture.py DRIVER.out.json CAPTURE.raw "x y z" PERIOD_NS OUT.csv
-The raw rows are `n`, each joint's drive command, the spindle speed, the cut flag, halui's
-program-is-running;
-the CSV holds the rows from the first to the last with the program running, t = k * period.
+usage: capture.py DRIVER.out.json CAPTURE.raw "x y z" PERIOD_NS OUT.csv ["SIGNAL ..."]
+The raw rows are `n`, each joint's drive command, the spindle speed, the cut flag, each extra
+signal (GR_PLAY_PINS), halui's program-is-running;
+the CSV holds the rows from the first to the last with the program running, t = k * period:
+`t,x,y,z,feed`, then one column per extra signal, as halsampler printed it.
 """
 import json
 import sys
 
-out_json, raw, coords, period_ns, csv = sys.argv[1:]
+out_json, raw, coords, period_ns, csv = sys.argv[1:6]
+extra = sys.argv[6].split() if len(sys.argv) > 6 else []
 r = json.load(open(out_json))
 coords = coords.split()
 problems = []
@@ -45,8 +47,10 @@ def mm(text):
     return "0.000000" if text == "-0.000000" else text
 
 
+cut = 1 + len(coords) + 1
 with open(csv, "w") as f:
-    f.write("t,x,y,z,feed\n")
+    f.write(",".join(["t,x,y,z,feed"] + extra) + "\n")
     for k, x in enumerate(rows[running[0] : running[-1] + 1]):
         pos = {c: mm(x[1 + j]) for j, c in enumerate(coords)}
-        f.write("%.6f,%s,%s,%s,%s\n" % (k * period_s, pos.get("x", "0.000000"), pos.get("y", "0.000000"), pos.get("z", "0.000000"), x[-2]))
+        more = "".join("," + v for v in x[cut + 1 : cut + 1 + len(extra)])
+        f.write("%.6f,%s,%s,%s,%s%s\n" % (k * period_s, pos.get("x", "0.000000"), pos.get("y", "0.000000"), pos.get("z", "0.000000"), x[cut], more))
