@@ -219,6 +219,21 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     assert!(said.contains("\"mdi_moved_mm\": [1.0, 0.0, 0.0]"), "LinuxCNC drives the joints again: {said}");
 }
 
+/// Plays the program `src` on Test 1 recording `pins`: the capture, play's stderr, the profile
+/// and the job as computed.
+fn play_program(src: &str, name: &str, pins: &[&str]) -> Option<(Vec<Row>, String, Profile, PostOutput, Job)> {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("linuxcnc-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sample = dir.join(format!("{name}.nc"));
+    std::fs::write(&sample, src).unwrap();
+    let machine = "machines/paper-test1.toml";
+    let played = play_with(sample.to_str().unwrap(), machine, name, None, pins);
+    let profile = machine::load(&std::fs::read_to_string(Path::new(ROOT).join(machine)).unwrap()).unwrap();
+    let (out, job) = computed(&sample, &profile);
+    let _ = std::fs::remove_dir_all(&dir);
+    played.map(|(rows, said)| (rows, said, profile, out, job))
+}
+
 /// The plain program's dense blocks before the line `what` of its first section: the instant d
 /// of an output line there (the emitter writes it after the dense blocks of its instant).
 fn blocks_before(plain: &str, what: &str) -> usize {
@@ -239,16 +254,8 @@ fn outputs_and_s_along_a_cut_change_at_their_samples() {
     // value (M67 E0) and a new S at one instant; M63 P0 after it, taken by the dense rapid.
     let src = "G21 G90 G17\nG0 X0 Y0 Z0\nM3 S1000\nM68 E0 Q1.5\nM62 P2\nG1 X1 F6000\nM62 P0\nM64 P1\nG1 X2\n\
                M67 E0 Q2.5\nM65 P1\nS2000\nG1 X3 Y1\nM63 P0\nG0 X0 Y0\nM30\n";
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("linuxcnc-outputs-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let sample = dir.join("outputs.nc");
-    std::fs::write(&sample, src).unwrap();
-    let machine = "machines/paper-test1.toml";
     let pins = ["gr-dout-00:b", "gr-dout-01:b", "gr-dout-02:b", "gr-aout-00:f", "gr-spindle-speed:f"];
-    let Some((rows, said)) = play_with(sample.to_str().unwrap(), machine, "outputs", None, &pins) else { return };
-    let profile = machine::load(&std::fs::read_to_string(Path::new(ROOT).join(machine)).unwrap()).unwrap();
-    let (out, job) = computed(&sample, &profile);
-    let _ = std::fs::remove_dir_all(&dir);
+    let Some((rows, said, profile, out, job)) = play_program(src, "outputs", &pins) else { return };
     assert_eq!(job.streams.len(), 2, "the cut and the dense rapid back");
     // The cut is the capture's one run of feed rows (its samples as computed); the rapid, the
     // next stretch of rows that holds its command.
@@ -289,4 +296,25 @@ fn outputs_and_s_along_a_cut_change_at_their_samples() {
     let at = |k: usize| rows[k].extra.iter().map(String::as_str).collect::<Vec<_>>();
     assert_eq!(at(cut + later + 1), ["1", "0", "1", "2.500000", "2000.000000"]);
     assert_eq!(at(rapid + rapid_cmd.len()), ["0", "0", "1", "2.500000", "2000.000000"]);
+}
+
+#[test]
+fn a_closed_contour_leaves_no_output_queued_after_it() {
+    // The gate queued before a closed contour is the stream's: LinuxCNC's catch-up G0 has zero
+    // length there and would keep it queued for the next motion (the dense rapid's catch-up,
+    // which showed it at that rapid's hand-back: the gate on again after the cut).
+    let src = "G21 G90 G17\nG0 X0 Y0 Z0\nG0 X1 Y1\nM62 P0\nG1 X3 F6000\nG1 Y3\nM63 P0\nG1 X1\nG1 Y1\n\
+               G4 P0.1\nG0 X0 Y0\nM30\n";
+    let Some((rows, said, _, out, job)) = play_program(src, "closed", &["gr-dout-00:b"]) else { return };
+    assert!(job.program.contains("\n(M62 P0: stream 1)\nG93\nM100 P1 "), "{}", job.program);
+    let runs = feed_runs(&rows);
+    assert_eq!(runs.len(), 1, "{said}");
+    let (cut, len) = runs[0];
+    assert_eq!(len, out.sections[0].command().len());
+    let off = blocks_before(&out.text, "M63 P0");
+    assert_eq!(
+        changes(&rows, 0, 0),
+        [cut + 1, cut + off + 1],
+        "gr-dout-00 on with the cut, off at M63, then never again"
+    );
 }

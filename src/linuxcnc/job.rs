@@ -12,11 +12,11 @@
 //! the section sets (`d<P>` for M62-M65 P, `a<E>` for M67/M68 E; `outputs.rs` says at which
 //! row each takes effect); one last row repeats the end with feed = 0 (the hold until M101).
 //! `=` in the S or an output column is the value in force when the stream starts, which M100
-//! reads from LinuxCNC. The section's output lines are dropped from the program (the stream
-//! plays them at their samples); after the catch-up `G0` the immediate `M64`/`M65`/`M68` of
-//! the stream's last values stand before `M101`, so that LinuxCNC's own outputs hold them when
-//! the drives and outputs are handed back (the catch-up `G0` is the motion that takes any
-//! synchronised output still queued from before the section, so they come after it).
+//! reads from LinuxCNC. The section's output lines are dropped from the program and the
+//! synchronised outputs queued before it become comments (the stream plays them at their
+//! samples); after the catch-up `G0` the immediate `M64`/`M65`/`M68` of the stream's last
+//! values stand before `M101`, so that LinuxCNC's own outputs hold them when the drives and
+//! outputs are handed back.
 
 use super::outputs::{self, Along, Output, Waiting};
 use crate::diag::Diagnostic;
@@ -85,7 +85,7 @@ pub fn job(
     while let Some(line) = lines.next() {
         out.push_str(line);
         if line.trim_end() != "G93" || dense.peek().is_none() {
-            waiting.read(line);
+            waiting.read(line, out.len() - line.len());
             continue;
         }
         // The emitter's G93 is the one whose next line past the comments and outputs is a
@@ -106,7 +106,11 @@ pub fn job(
             }
         }
         let n = streams.len() + 1;
-        let (stream, hand_over) = stream(s, o, &waiting.take(), profile, program, n);
+        // The outputs queued before the section are the stream's (its row 1), not LinuxCNC's.
+        let queued = waiting.take();
+        outputs::into_comments(&mut out, &queued, n);
+        let queued: Vec<Output> = queued.iter().map(|q| q.output).collect();
+        let (stream, hand_over) = stream(s, o, &queued, profile, program, n);
         out.push_str(&format!("M100 P{n} Q{}\n", stream.rows));
         // The last S along the cut becomes LinuxCNC's own before the drives are handed back
         // (the stream holds it meanwhile), so that nothing changes at the hand-over; so do
@@ -130,7 +134,7 @@ fn along(s: &Section) -> Result<Vec<(usize, Output)>, Diagnostic> {
     let mut found = Vec::new();
     for p in s.inline.iter().filter(|p| p.kind == Inline::Line && !is_comment(&p.pass.text)) {
         let (outputs, _) = outputs::read_line(&p.pass.text);
-        for o in outputs {
+        for (o, _) in outputs {
             let o = o.map_err(|why| {
                 let m = &s.moves[p.after_moves.min(s.moves.len() - 1)];
                 Diagnostic::error(
@@ -399,12 +403,12 @@ mod tests {
         let later = blocks_before(&plain, 1, "M67 E0 Q2.5");
         assert_eq!(blocks_before(&plain, 1, "M64 P1"), on);
         assert!(on > 10 && later > on + 10, "{on} {later}");
-        // The job: the outputs along the cut are the stream's, the queued M62 P2 stays before
-        // it (LinuxCNC's catch-up G0 takes it), the last values are LinuxCNC's before M101.
+        // The job: the outputs along the cut and the M62 P2 queued before it are the stream's,
+        // the last values LinuxCNC's before M101.
         let rows = out.sections[0].command().len() + 1;
         let expected = format!(
-            "M62 P2\nG93\nM100 P1 Q{rows}\nS2000\nG0 X3.0000\nM64 P0\nM65 P1\nM64 P2\nM68 E0 Q2.5\nM101\nG94\nF6000\n\
-             M63 P0\n(G0 X0)\nG93\nM100 P2 Q{}\nG0 X0.0000\nM65 P0\nM101\nG94\nF6000\nM30\n",
+            "(M62 P2: stream 1)\nG93\nM100 P1 Q{rows}\nS2000\nG0 X3.0000\nM64 P0\nM65 P1\nM64 P2\nM68 E0 Q2.5\nM101\nG94\nF6000\n\
+             (M63 P0: stream 2)\n(G0 X0)\nG93\nM100 P2 Q{}\nG0 X0.0000\nM65 P0\nM101\nG94\nF6000\nM30\n",
             out.sections[1].command().len() + 1
         );
         assert!(job.program.ends_with(&expected), "{}", job.program);

@@ -11,7 +11,11 @@
 //! before it; the next dense block starts there): a synchronised output takes effect at row
 //! d + 1, the next dense block's first step, an immediate one at row d. A synchronised output
 //! set before the section and not yet taken by a motion (the usual `M62 P0` before a cut) is
-//! taken by the section's first dense block: row 1.
+//! taken by the section's first dense block: row 1; the job then leaves it out of LinuxCNC's
+//! queue (its words become a comment), where a catch-up `G0` of zero length (a closed contour)
+//! would leave it for the next motion after the stream (seen on LinuxCNC).
+
+use std::ops::Range;
 
 use super::config::{ANALOG_OUTPUTS, DIGITAL_OUTPUTS};
 use crate::emit::push_shortest;
@@ -35,6 +39,25 @@ impl Output {
         format!("{}{}", if self.digital { 'd' } else { 'a' }, self.index)
     }
 
+    /// Its words, as LinuxCNC's manual writes them (`M62 P0`, `M67 E1 Q2.5`).
+    pub fn text(&self) -> String {
+        let mut t = if self.digital {
+            let m = match (self.synced, self.value != 0.0) {
+                (true, true) => 62,
+                (true, false) => 63,
+                (false, true) => 64,
+                (false, false) => 65,
+            };
+            format!("M{m} P{}", self.index)
+        } else {
+            format!("M6{} E{} Q", if self.synced { 7 } else { 8 }, self.index)
+        };
+        if !self.digital {
+            push_shortest(&mut t, self.value);
+        }
+        t
+    }
+
     /// The immediate line that sets it to `value` in LinuxCNC (M64/M65 P.., M68 E.. Q..).
     fn immediate(digital: bool, index: usize, value: f64) -> String {
         if digital {
@@ -47,14 +70,28 @@ impl Output {
     }
 }
 
-/// The outputs the block on `line` sets (a refusal where the stream cannot carry one), and
-/// whether the block moves the machine (its outputs then come first: LinuxCNC's order of
-/// execution sets them before the block's motion).
-pub fn read_line(line: &str) -> (Vec<Result<Output, String>>, bool) {
+/// An output a line sets (a refusal where the stream cannot carry it) and the byte ranges of
+/// its words in the line, its M word first.
+pub type Found = (Result<Output, String>, Vec<Range<usize>>);
+
+/// The outputs the block on `line` sets, and whether the block moves the machine (its outputs
+/// then come first: LinuxCNC's order of execution sets them before the block's motion).
+pub fn read_line(line: &str) -> (Vec<Found>, bool) {
     let (program, _) = syntax::parse(line);
     let Some(b) = program.blocks.first() else { return (Vec::new(), false) };
     let value = |l: u8| b.words.iter().find(|w| w.letter == l).map(|w| w.value);
-    let outputs = b.words.iter().filter_map(|w| output(w, &value)).collect();
+    let span = |w: &Word| w.span.start..w.span.end;
+    let outputs = b
+        .words
+        .iter()
+        .filter_map(|w| {
+            let o = output(w, &value)?;
+            let args: &[u8] = if w.value < 66.5 { b"P" } else { b"EQ" };
+            let words =
+                std::iter::once(span(w)).chain(b.words.iter().filter(|a| args.contains(&a.letter)).map(span)).collect();
+            Some((o, words))
+        })
+        .collect();
     let code = |w: &Word, c: u32| w.letter == b'G' && w.code() == Some(c);
     let owner = b.words.iter().any(|w| [100, 520, 920, 431].iter().any(|&c| code(w, c)));
     let home = b.words.iter().any(|w| code(w, 280) || code(w, 300));
@@ -94,20 +131,54 @@ fn output(w: &Word, value: &dyn Fn(u8) -> Option<f64>) -> Option<Result<Output, 
 /// the start of the next one: read from the program's lines outside the streams, taken by
 /// the next stream.
 #[derive(Default)]
-pub struct Waiting(Vec<Output>);
+pub struct Waiting(Vec<Queued>);
+
+/// A synchronised output queued before a stream, and where its words stand in the job's text.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Queued {
+    pub output: Output,
+    words: Vec<Range<usize>>,
+}
 
 impl Waiting {
-    pub fn read(&mut self, line: &str) {
+    /// Reads `line`, which stands at byte `at` of the job's text.
+    pub fn read(&mut self, line: &str, at: usize) {
         let (outputs, moves) = read_line(line);
         // An output beyond the configuration's is not streamed: LinuxCNC's own pin, as it sets it.
-        self.0.extend(outputs.into_iter().flatten().filter(|o| o.synced));
+        for (o, words) in outputs {
+            if let Ok(output) = o.map_err(|_| ()).and_then(|o| if o.synced { Ok(o) } else { Err(()) }) {
+                let words = words.into_iter().map(|r| r.start + at..r.end + at).collect();
+                self.0.push(Queued { output, words });
+            }
+        }
         if moves {
             self.0.clear();
         }
     }
 
-    pub fn take(&mut self) -> Vec<Output> {
+    pub fn take(&mut self) -> Vec<Queued> {
         std::mem::take(&mut self.0)
+    }
+}
+
+/// Makes the words of the `queued` outputs in `text` a comment (`(M62 P0: stream 3)`): stream
+/// `n` plays them, LinuxCNC's queue must not keep them.
+pub fn into_comments(text: &mut String, queued: &[Queued], n: usize) {
+    let mut edits: Vec<(Range<usize>, String)> = Vec::new();
+    for q in queued {
+        for (i, r) in q.words.iter().enumerate() {
+            if i == 0 {
+                edits.push((r.clone(), format!("({}: stream {n})", q.output.text())));
+            } else {
+                // An argument word goes with the blank before it.
+                let blank = r.start > 0 && matches!(text.as_bytes()[r.start - 1], b' ' | b'\t');
+                edits.push((r.start - usize::from(blank)..r.end, String::new()));
+            }
+        }
+    }
+    edits.sort_by_key(|e| std::cmp::Reverse(e.0.start));
+    for (r, with) in edits {
+        text.replace_range(r, &with);
     }
 }
 
@@ -184,7 +255,7 @@ mod tests {
     fn lines_read_as_linuxcnc_executes_them() {
         let check = |line: &str, outputs: &[Output], moves: bool| {
             let (o, m) = read_line(line);
-            assert_eq!(o.into_iter().map(Result::unwrap).collect::<Vec<_>>(), outputs, "{line}");
+            assert_eq!(o.into_iter().map(|(o, _)| o.unwrap()).collect::<Vec<_>>(), outputs, "{line}");
             assert_eq!(m, moves, "{line}");
         };
         check("M62 P0 (gate on)", &[out(true, 0, 1.0, true)], false);
@@ -200,7 +271,7 @@ mod tests {
         for (line, moves) in [("G10 L2 P1 X1", false), ("G28.1", false), ("M3 S100", false), ("(X1)", false)] {
             check(line, &[], moves);
         }
-        let refused = |line: &str| read_line(line).0.into_iter().next().unwrap().unwrap_err();
+        let refused = |line: &str| read_line(line).0.into_iter().next().unwrap().0.unwrap_err();
         assert_eq!(
             refused("M62 P4"),
             "P names digital output 4, and the LinuxCNC configuration streams digital outputs 0-3"
@@ -213,15 +284,26 @@ mod tests {
     #[test]
     fn waiting_outputs_are_taken_by_the_next_motion() {
         let mut w = Waiting::default();
-        for line in ["M62 P0", "M64 P1", "G4 P1", "M67 E0 Q3"] {
-            w.read(line);
-        }
-        assert_eq!(w.take(), [out(true, 0, 1.0, true), out(false, 0, 3.0, true)]);
-        for line in ["M62 P0", "G0 X1", "M63 P1 G0 X2", "M63 P2"] {
-            w.read(line);
-        }
-        assert_eq!(w.take(), [out(true, 2, 0.0, true)]);
+        let mut text = String::new();
+        let read = |w: &mut Waiting, text: &mut String, lines: &[&str]| {
+            for line in lines {
+                w.read(line, text.len());
+                text.push_str(line);
+                text.push('\n');
+            }
+        };
+        read(&mut w, &mut text, &["M62 P0", "M64 P1", "G4 P1", "N5 M67 (power) E0 Q3 (laser)"]);
+        let q = w.take();
+        let outputs: Vec<Output> = q.iter().map(|q| q.output).collect();
+        assert_eq!(outputs, [out(true, 0, 1.0, true), out(false, 0, 3.0, true)]);
+        into_comments(&mut text, &q, 1);
+        assert_eq!(text, "(M62 P0: stream 1)\nM64 P1\nG4 P1\nN5 (M67 E0 Q3: stream 1) (power) (laser)\n");
+        read(&mut w, &mut text, &["M62 P0", "G0 X1", "M63 P1 G0 X2", "M63 P2"]);
+        assert_eq!(w.take().iter().map(|q| q.output).collect::<Vec<_>>(), [out(true, 2, 0.0, true)]);
         assert_eq!(w.take(), []);
+        for o in [out(true, 1, 1.0, false), out(true, 1, 0.0, true), out(false, 2, 0.5, false)] {
+            assert_eq!(read_line(&o.text()).0[0].0, Ok(o), "{}", o.text());
+        }
     }
 
     #[test]
