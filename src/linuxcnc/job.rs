@@ -114,7 +114,7 @@ pub fn job(
         out.push_str(&format!("M100 P{n} Q{}\n", stream.rows));
         // The last S along the cut becomes LinuxCNC's own before the drives are handed back
         // (the stream holds it meanwhile), so that nothing changes at the hand-over; so do
-        // the outputs' last values, after the motion that takes the queued ones.
+        // the outputs' last values (immediate lines: once the catch-up G0 is done).
         if let Some(p) = s.inline.iter().rev().find(|p| p.kind == Inline::Spindle) {
             out.push_str(p.pass.text.trim());
             out.push('\n');
@@ -137,19 +137,17 @@ fn along(s: &Section) -> Result<Vec<(usize, Output)>, Diagnostic> {
         for (o, _) in outputs {
             let o = o.map_err(|why| {
                 let m = &s.moves[p.after_moves.min(s.moves.len() - 1)];
-                Diagnostic::error(
-                    m.span,
-                    format!("`{}` along a streamed cut: {why}", p.pass.text.trim()),
-                )
-                .with_hint(
-                    "use an output the configuration streams, or run the plain program of `gcode-reshape post` (dense G1 blocks)",
-                )
+                let message = format!("`{}` along a streamed cut: {why}", p.pass.text.trim());
+                Diagnostic::error(m.span, message).with_hint(OUTPUT_HINT)
             })?;
             found.push((p.after_moves, o));
         }
     }
     Ok(found)
 }
+
+const OUTPUT_HINT: &str =
+    "use an output the configuration streams, or run the plain program of `gcode-reshape post` (dense G1 blocks)";
 
 /// What the stream cannot play of a section: an output it cannot carry.
 fn refusal(s: &Section) -> Option<Diagnostic> {
