@@ -10,7 +10,8 @@
 //! `cargo bench --bench post -- --warm-up-time 1 --measurement-time 3`.
 //! `GCODE_RESHAPE_RASTER=FILE cargo bench --bench post` writes the raster program to FILE and
 //! runs nothing (for timing the binary on it); with `GCODE_RESHAPE_RASTER_PASSES=1` the same
-//! 120,000 steps are one section (no retract between depth passes).
+//! 120,000 steps are one section (no retract between depth passes), and with
+//! `GCODE_RESHAPE_RASTER_FEED=3000` the rows run at F3000 instead of F9000.
 
 use std::hint::black_box;
 
@@ -170,7 +171,10 @@ fn main() {
         // GCODE_RESHAPE_RASTER_PASSES=1: the same 120,000 steps as one section of 200 rows.
         let passes = std::env::var("GCODE_RESHAPE_RASTER_PASSES").ok().and_then(|p| p.parse().ok()).unwrap_or(4);
         let passes: usize = if passes == 1 { 1 } else { 4 };
-        std::fs::write(&path, raster::program(passes, 200 / passes)).expect("writes the raster program");
+        // GCODE_RESHAPE_RASTER_FEED=3000: the rows at F3000 (one pass: issue #15's raster, a
+        // 240 s section of about 246,000 samples).
+        let feed = std::env::var("GCODE_RESHAPE_RASTER_FEED").ok().and_then(|f| f.parse().ok()).unwrap_or(9000.0);
+        std::fs::write(&path, raster::program_at(passes, 200 / passes, feed)).expect("writes the raster program");
         return;
     }
     benches();

@@ -12,6 +12,11 @@ const STEP_MM: f64 = 0.1;
 /// The raster with `passes` depth passes of `rows` rows each: `passes * rows * 600` G1 steps
 /// of 0.1 mm (the Z wave makes a step slightly longer), F9000.
 pub fn program(passes: usize, rows: usize) -> String {
+    program_at(passes, rows, 9000.0)
+}
+
+/// [`program`] at the feed `feed_mm_min` along the rows.
+pub fn program_at(passes: usize, rows: usize, feed_mm_min: f64) -> String {
     let mut s = String::with_capacity(passes * rows * 600 * 32 + 256);
     s.push_str("%\n(cam raster: 0.1 mm G1 steps, zigzag rows over a wavy surface)\n");
     s.push_str("G21 G90 G17 G94\nT1 M6\nS12000 M3\nG0 X0 Y0 Z5\n");
@@ -23,7 +28,7 @@ pub fn program(passes: usize, rows: usize) -> String {
         let depth = -0.5 * (pass + 1) as f64;
         let _ = writeln!(s, "(pass {})\nG0 X0 Y0 Z1", pass + 1);
         let _ = writeln!(s, "G1 Z{:.4} F600", z(depth, 0.0, 0.0));
-        s.push_str("F9000\n");
+        let _ = writeln!(s, "F{feed_mm_min}");
         let (mut x, mut y) = (0.0f64, 0.0f64);
         for row in 0..rows {
             let dir = if row % 2 == 0 { 1.0 } else { -1.0 };
