@@ -248,14 +248,15 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     assert!(said.contains("\"mdi_moved_mm\": [1.0, 0.0, 0.0]"), "LinuxCNC drives the joints again: {said}");
 }
 
-/// A CAM program's start: a tool change, then the first rapid. The configuration's M6 does not
-/// move the machine, so with `--pauses hold` (the harness's default) the state before it holds
-/// and the first rapid is a stream too: the cut after it is on the path (0.15 um here; with
-/// the controller's own G0 after an unknown state it was 39.5 um).
+/// A CAM program's start: a tool change, then the first rapid; later a program stop (M0, which
+/// the harness resumes as an operator would). The configuration's M6 does not move the
+/// machine, so with `--pauses hold` (the harness's default) the state before them holds and the
+/// rapid after them is a stream too: the cuts are on the path (0.15 um here; with the
+/// controller's own G0 after an unknown state the first cut was 39.5 um off).
 #[test]
 fn a_tool_change_in_place_keeps_the_machine_state() {
-    let src =
-        "G21 G90 G17 G94\nT1 M6\nS8000 M3\nG0 X10 Y5 Z2\nG1 Z-1 F300\nG1 X30 Y10 F1500\nG1 X10 Y20\nG0 Z5\nM5\nM30\n";
+    let src = "G21 G90 G17 G94\nT1 M6\nS8000 M3\nG0 X10 Y5 Z2\nG1 Z-1 F300\nG1 X30 Y10 F1500\nG0 Z2\n\
+               M0 (check the part)\nG0 X10 Y20\nG1 Z-1 F300\nG1 X30\nG0 Z5\nM5\nM30\n";
     let path = std::env::temp_dir().join(format!("gr-linuxcnc-{}-m6.nc", std::process::id()));
     std::fs::write(&path, src).unwrap();
     check(path.to_str().unwrap(), "machines/paper-test1.toml", "m6");

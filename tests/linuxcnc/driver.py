@@ -108,11 +108,20 @@ if event:
         time.sleep(1.0)
         summary["event"]["selected_while_paused"] = halcmd("getp", "gr-select.out")
         c.auto(linuxcnc.AUTO_RESUME)
-wait_until(
-    lambda: s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0 and s.exec_state == linuxcnc.EXEC_DONE,
-    cfg["timeout_s"],
-    "the program to end",
-)
+
+
+def ended():
+    # The operator: a program stop (M0, or M1 with the optional stop on) is resumed at once,
+    # as cycle start pressed (a pause of the event above has been resumed already).
+    if s.interp_state == linuxcnc.INTERP_PAUSED or s.paused:
+        summary["resumed"] = summary.get("resumed", 0) + 1
+        time.sleep(0.05)
+        c.auto(linuxcnc.AUTO_RESUME)
+        return False
+    return s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0 and s.exec_state == linuxcnc.EXEC_DONE
+
+
+wait_until(ended, cfg["timeout_s"], "the program to end")
 wall_s = time.time() - t0
 if event and kind in ("abort", "estop"):
     # After the stop: the M-code hands the drives back; then the machine on again and a small
