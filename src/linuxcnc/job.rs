@@ -362,18 +362,17 @@ mod tests {
         assert!(job.program.contains("\nS2000\nG0 X2.0000\nM101\n"), "{}", job.program);
         let rows: Vec<&str> = job.streams[0].text.lines().filter(|l| !l.starts_with('#')).collect();
         // From the row where the dense block that carries it starts.
-        let dense = crate::pipeline::post::post(
-            src,
-            &machine::load(PROFILE).unwrap(),
-            &PostOptions { no_reshape: true, ..Default::default() },
-            &mut |_, _| {},
-        )
-        .unwrap()
-        .text;
+        let dense = plain_post(src);
         let first = dense.lines().filter(|l| l.starts_with("G1 ")).position(|l| l.ends_with(" S2000")).unwrap();
         assert!(rows[..first].iter().all(|r| r.contains(" = ")), "{:?}", &rows[first - 2..first + 1]);
         assert!(rows[first..].iter().all(|r| r.contains(" 2000 ")), "{:?}", &rows[first - 2..first + 1]);
         assert_eq!(rows.len(), out.sections[0].command().len() + 1);
+    }
+
+    /// `post --no-reshape`'s text of `src` on the test profile.
+    fn plain_post(src: &str) -> String {
+        let options = PostOptions { no_reshape: true, ..Default::default() };
+        crate::pipeline::post::post(src, &machine::load(PROFILE).unwrap(), &options, &mut |_, _| {}).unwrap().text
     }
 
     /// The plain program's dense blocks before each line of `section` (1-based) that is `what`.
@@ -388,14 +387,7 @@ mod tests {
         let src = "G21 G90\nG0 X0 Y0\nM3 S1000\nM62 P2\nG1 X1 F6000\nM62 P0\nM64 P1\nG1 X2\n\
                    M67 E0 Q2.5\nM65 P1\nS2000\nG1 X3\nM63 P0\nG0 X0\nM30\n";
         let (out, job) = post(src).unwrap();
-        let plain = crate::pipeline::post::post(
-            src,
-            &machine::load(PROFILE).unwrap(),
-            &PostOptions { no_reshape: true, ..Default::default() },
-            &mut |_, _| {},
-        )
-        .unwrap()
-        .text;
+        let plain = plain_post(src);
         // The plain program writes each output line after the dense blocks of its instant d.
         let on = blocks_before(&plain, 1, "M62 P0");
         let later = blocks_before(&plain, 1, "M67 E0 Q2.5");
