@@ -96,6 +96,31 @@ fn controller_rapids_stop_and_settle_before_the_cut() {
 }
 
 #[test]
+fn a_cut_after_the_controllers_rapid_catches_up_smoothly() {
+    // The settling dwell after the controller's G0 Z2 reaches its bound with the axis 10 um
+    // short and still creeping. Asked to be on the path from the first period, the exact method
+    // (its repair, one step ahead) wrote a command alternating by 0.24 mm a period (236 mm/s,
+    // 448,000 mm/s^2 on a 150 mm/s, 3000 mm/s^2 axis); the catch-up brings the axis onto the
+    // path over 50 ms instead.
+    let p = profile("paper-test1");
+    let src = "G21 G90\nG0 X0 Y0 Z10\nG0 Z2\nG1 Z-1 F100\nG0 Z10\nM2\n";
+    for rapids in [Rapids::Controller, Rapids::Dense] {
+        let options = PostOptions { interp: interp::Options { rapids, ..Default::default() }, ..Default::default() };
+        let out = post_with(src, &p, &options, Keep::Sections, &mut |_, _| {}).unwrap();
+        let z = p.axes[2].as_ref().unwrap();
+        for s in &out.sections {
+            let c: Vec<f64> = s.command().iter().map(|q| q[2]).collect();
+            let dt = p.period_s();
+            let v = c.windows(2).map(|w| ((w[1] - w[0]) / dt).abs()).fold(0.0, f64::max);
+            let a = c.windows(3).map(|w| ((w[2] - 2.0 * w[1] + w[0]) / (dt * dt)).abs()).fold(0.0, f64::max);
+            println!("{rapids:?}: Z command up to {v:.1} mm/s, {a:.0} mm/s^2");
+            assert!(v <= z.vel_max_mm_s, "{rapids:?}: {v} mm/s");
+            assert!(a <= 10.0 * z.acc_max_mm_s2, "{rapids:?}: {a} mm/s^2");
+        }
+    }
+}
+
+#[test]
 fn drives_without_kd_or_without_ki_are_reshaped() {
     // machines/paper-test1-pi.toml: the Test 1 machine with kd = 0, a PI drive barely damped
     // (it rings at 20 Hz unshaped); and the same machine with ki = 0, a PD drive. Measured

@@ -88,6 +88,12 @@ pub struct Options {
     /// ([`Reshaped::predicted_mm`]; a model run more for the paper's method) and, in
     /// [`reshape_section_with`], of the unshaped one.
     pub predict: bool,
+    /// Where the axis does not stand at the section's first point when it starts (after the
+    /// controller's rapid, whose settling dwell reached its bound with the axis still off or
+    /// creeping), the exact method brings it onto the planned path over this long, s, instead
+    /// of asking for the path from the first period (a gap of microns closed in one period:
+    /// a command that alternates by tenths of a millimetre).
+    pub catch_up_s: f64,
 }
 
 impl Default for Options {
@@ -100,6 +106,7 @@ impl Default for Options {
             settle_mm: 1e-4,
             max_tail_s: 10.0,
             predict: false,
+            catch_up_s: 0.05,
         }
     }
 }
@@ -245,12 +252,24 @@ fn shape<F: Friction + ?Sized>(
     opts: &Options,
     start: AxisState,
 ) -> Reshaped {
+    // The command starts where the one before left it (the section's first point); the axis may
+    // stand elsewhere (`catch_up`).
+    let cmd0 = xd[0];
+    let caught;
+    let (xd, offset_mm) = match method {
+        Method::Exact => {
+            let (c, off) = catch_up(xd, stop, dt, start, opts.catch_up_s);
+            caught = c;
+            (caught.as_deref().unwrap_or(xd), off)
+        }
+        Method::Paper => (xd, 0.0),
+    };
     let (e, end) = match method {
         Method::Paper => paper::errors(xd, dt, m, f),
-        Method::Exact => exact::pid_law_from(xd, dt, m, f, tail::EndState { e: xd[0] - start.x, ie: start.ie }),
+        Method::Exact => exact::pid_law_from(xd, dt, m, f, tail::EndState { e: cmd0 - start.x, ie: start.ie }),
     };
     let mut cmd: Vec<f64> = xd.iter().zip(&e).map(|(x, e)| x + e).collect();
-    cmd[0] = xd[0];
+    cmd[0] = cmd0;
     let mut refinement = Refinement::default();
     let substeps = if opts.substeps == 0 { auto_substeps(m, dt) } else { opts.substeps };
     let model = exact::Sampled::new(m, f, dt, substeps, Some(start));
@@ -343,8 +362,13 @@ fn shape<F: Friction + ?Sized>(
     let tail = cmd.len() - n;
     // The exact method's iteration has run the model on its command already: its residual at
     // the samples is the prediction (the landing and the tail only meet the end point).
+    // Against the planned path, a catch-up counts as the error it is (its gap at the start).
     let predicted_mm = opts.predict.then(|| {
-        if method == Method::Exact { refinement.residual_mm } else { model_error(xd, x_end, &cmd, dt, m, f, opts) }
+        if method == Method::Exact {
+            refinement.residual_mm.max(offset_mm)
+        } else {
+            model_error(xd, x_end, &cmd, dt, m, f, opts)
+        }
     });
     // The state the command leaves: the model run on to its end.
     let mut s = end_state;
@@ -353,6 +377,35 @@ fn shape<F: Friction + ?Sized>(
     }
     Reshaped { cmd, tail, refinement, predicted_mm, end: s }
 }
+
+/// Where the axis starts off the section's first point `xd[0]`, or still moving (`start`), the
+/// desired samples `xd` with the gap closed over `catch_up_s` (at most the motion's `stop`
+/// samples): the offset from the axis's position and velocity to the path's, a quintic Hermite
+/// that ends with zero velocity and acceleration, added to the path; `None` where the axis
+/// stands still within [`CATCH_UP_FROM_MM`] of the point. Also the gap, mm.
+fn catch_up(xd: &[f64], stop: usize, dt: f64, start: AxisState, catch_up_s: f64) -> (Option<Vec<f64>>, f64) {
+    // The planned section starts at rest at its first point.
+    let (d0, d1) = (start.x - xd[0], start.v);
+    if (d0.abs() <= CATCH_UP_FROM_MM && d1 == 0.0) || catch_up_s.is_nan() || catch_up_s <= 0.0 {
+        return (None, 0.0);
+    }
+    let n = ((catch_up_s / dt).ceil() as usize).clamp(2, stop.max(2));
+    let t = n as f64 * dt;
+    let mut out = xd.to_vec();
+    for (k, x) in out.iter_mut().enumerate().take(n) {
+        let s = k as f64 / n as f64;
+        let (s2, s3) = (s * s, s * s * s);
+        let (s4, s5) = (s3 * s, s3 * s2);
+        *x += d0 * (1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5) + d1 * t * (s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5);
+    }
+    (Some(out), d0.abs())
+}
+
+/// A start further than this from the section's first point is caught up ([`catch_up`]), mm.
+/// Landings and their tails leave an axis standing within half a micron of the point (held
+/// there by stiction), which the first period closes without harm; the controller's rapid
+/// leaves tens of microns where its settling dwell reaches its bound.
+const CATCH_UP_FROM_MM: f64 = 2e-3;
 
 /// The largest |x - x_model| when the model runs `cmd` (the desired position holds `x_end`
 /// after `x`), mm.
