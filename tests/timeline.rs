@@ -10,6 +10,9 @@ use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
 use gcode_reshape::pipeline::simulate::{SimulateOptions, simulate};
 
+#[path = "shared/corpus.rs"]
+mod corpus;
+
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 const MACHINES: [&str; 3] = ["paper-test1", "paper-test2", "cam-3axis"];
 
@@ -118,6 +121,26 @@ fn a_cut_after_the_controllers_rapid_catches_up_smoothly() {
             assert!(a <= 10.0 * z.acc_max_mm_s2, "{rapids:?}: {a} mm/s^2");
         }
     }
+}
+
+#[test]
+fn no_command_swings_with_the_alternating_mode() {
+    // tball's Z on the Test 2 machine (its sampling zero outside the unit circle): a stop's
+    // landing and the repair, one step ahead from a state they did not expect, wrote Z
+    // swinging between 2.5 and 6.8 mm a period (second differences of 8.7 mm, 2,000,000
+    // mm/s^2 in the summary). Such a command is now dropped for the one without the landing or
+    // the repair: the largest second difference left is 0.04 mm on Z.
+    let Some(dir) = corpus::corpus() else { return };
+    let src = std::fs::read_to_string(dir.join("cncjs/examples/gcode/tball/tball.gcode")).unwrap();
+    let p = profile("paper-test2");
+    let out = post_with(&src, &p, &PostOptions::default(), Keep::Sections, &mut |_, _| {}).unwrap();
+    let swing = out
+        .sections
+        .iter()
+        .flat_map(|s| s.command().windows(3).map(|w| (w[2][2] - 2.0 * w[1][2] + w[0][2]).abs()))
+        .fold(0.0, f64::max);
+    println!("tball on paper-test2: Z's largest second difference {swing:.4} mm");
+    assert!(swing < 0.2, "{swing} mm");
 }
 
 #[test]

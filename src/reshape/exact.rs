@@ -328,6 +328,32 @@ pub(crate) fn refine<F: Friction + ?Sized>(
 const REPAIR_MARGIN: usize = 20;
 /// Samples after a stretch over which [`repair`] compares the solved command with the old one.
 const REPAIR_HORIZON: usize = 2000;
+/// Second differences beyond this, mm (50,000 mm/s^2 at 1 ms, above the compensation's own
+/// peaks on the shipped machines), that change sign every period for [`ALTERNATION_PERIODS`]
+/// periods in a row are the alternating mode ([`alternates`]).
+const ALTERNATION_MM: f64 = 0.2;
+pub(crate) const ALTERNATION_PERIODS: usize = 4;
+
+/// The command `c` swings with the alternating mode: its second difference beyond
+/// [`ALTERNATION_MM`] and of the other sign each period, [`ALTERNATION_PERIODS`] periods in a
+/// row. One step ahead answers so on a machine whose sampling zero lies outside the unit
+/// circle (Test 2): a command swinging by millimetres a period whose response the model, a
+/// low-pass, still calls close.
+pub(crate) fn alternates(c: &[f64]) -> bool {
+    let mut run = 0;
+    let mut prev = 0.0f64;
+    for w in c.windows(3) {
+        let d2 = w[2] - 2.0 * w[1] + w[0];
+        let big = d2.abs() > ALTERNATION_MM;
+        run = if big && d2 * prev < 0.0 { run + 1 } else { 0 };
+        if run >= ALTERNATION_PERIODS {
+            return true;
+        }
+        prev = if big { d2 } else { 0.0 };
+    }
+    false
+}
+
 /// Longest stretch [`repair`] solves sample by sample (on the Test 2 machine the alternating
 /// mode of a one-step-ahead inversion grows by 1.6% a period: 1.016^300 is about 100).
 const REPAIR_MAX: usize = 300;
@@ -803,6 +829,19 @@ mod tests {
         Sampled::new(&m, &NoFriction, 1e-3, 4, None).simulate(&cmd, &mut states);
         let worst = states.iter().zip(&x).map(|(s, x)| (s.x - x).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-3, "{worst}");
+    }
+
+    #[test]
+    fn the_alternating_mode_is_told_from_a_kick() {
+        // A take-off's kick: large second differences, once.
+        let kick = [0.0, 0.0, 0.5, 0.6, 0.7, 0.8, 0.9];
+        assert!(!alternates(&kick));
+        // The mode: 0.4 mm of the other sign every period.
+        let swing: Vec<f64> = (0..12).map(|k| 4.7 + if k % 2 == 0 { 0.1 } else { -0.1 }).collect();
+        assert!(alternates(&swing));
+        // The same, below the threshold: the decaying alternation of one step ahead on Test 1.
+        let small: Vec<f64> = (0..12).map(|k| 4.7 + if k % 2 == 0 { 0.01 } else { -0.01 }).collect();
+        assert!(!alternates(&small));
     }
 
     #[test]

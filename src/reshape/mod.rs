@@ -293,10 +293,20 @@ fn shape<F: Friction + ?Sized>(
         let finish = |mut cmd: Vec<f64>, mut states: Vec<AxisState>| {
             let from;
             if pd {
+                let (unlanded, unlanded_states) = (cmd.clone(), states.clone());
                 exact::land(xd, &mut cmd, &model, &mut states, m_end);
                 cmd.truncate(m_end + 1);
                 let landed = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
                 with_tail(&mut cmd, landed);
+                // A landing from a state far from the one it expects can answer with the
+                // alternating mode too (Test 2); the tail alone then brings the command back.
+                let around = m_end.saturating_sub(exact::LANDING + exact::ALTERNATION_PERIODS + 2);
+                if exact::alternates(&cmd[around..]) {
+                    (cmd, states) = (unlanded, unlanded_states);
+                    cmd.truncate(m_end + 1);
+                    let end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
+                    with_tail(&mut cmd, end);
+                }
                 from = m_end.saturating_sub(exact::LANDING + 1);
             } else {
                 // A drive without kd is of relative degree two: one period of command moves the
@@ -337,11 +347,12 @@ fn shape<F: Friction + ?Sized>(
         });
         let plain = finish(cmd, states);
         // The repair is kept only where the whole motion, landing and tail included, is
-        // closer than without it.
+        // closer than without it, and its command does not alternate.
         let chosen = match repaired {
             Some((c, st, left)) if left < refinement.residual_mm => {
                 let fixed = finish(c, st);
-                if left.max(fixed.2) < refinement.residual_mm.max(plain.2) {
+                // Nor where its command swings with the alternating mode.
+                if left.max(fixed.2) < refinement.residual_mm.max(plain.2) && !exact::alternates(&fixed.0) {
                     refinement.residual_mm = left;
                     fixed
                 } else {
