@@ -11,6 +11,7 @@ use gcode_reshape::pipeline::post::{Keep, PostOptions, post_with};
 use gcode_reshape::pipeline::simulate::{SimulateOptions, simulate};
 
 #[path = "shared/corpus.rs"]
+#[allow(dead_code)] // `files` is the other tests'
 mod corpus;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
