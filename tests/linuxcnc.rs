@@ -115,11 +115,7 @@ fn check(sample: &str, machine: &str, name: &str) {
     let (out, job) = computed(&root.join(sample), &profile);
     // Each stream's computed command as written (these samples are in mm), in program order:
     // a cut is the next run of feed rows; a rapid, the next stretch of rows that holds it.
-    let dense: Vec<_> = out
-        .sections
-        .iter()
-        .filter(|s| s.command().len() > 1 && emit::moved_axes(s.command()).contains(&true))
-        .collect();
+    let dense: Vec<_> = out.sections.iter().filter(|s| emit::writes_dense(s.command())).collect();
     let streams: Vec<(bool, Vec<[f64; AXES]>)> = dense
         .iter()
         .map(|s| s.command())
@@ -218,7 +214,7 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
     let (out, job) = computed(&root.join(sample), &profile);
     // The cut: the first stream of a feed move (the rapid from home comes before it).
-    let dense = out.sections.iter().filter(|s| s.command().len() > 1 && emit::moved_axes(s.command()).contains(&true));
+    let dense = out.sections.iter().filter(|s| emit::writes_dense(s.command()));
     let cut = dense.zip(&job.streams).find(|(_, s)| s.feed).map(|(o, _)| o).expect("the butterfly is a cut");
     let cmd: Vec<[String; AXES]> = cut
         .command()

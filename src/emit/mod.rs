@@ -122,6 +122,12 @@ pub fn moved_axes(cmd: &[[f64; AXES]]) -> [bool; AXES] {
     moved
 }
 
+/// The section whose command this is writes dense blocks (it moves some axis; a command that
+/// moves none is written as its inline blocks alone).
+pub fn writes_dense(cmd: &[[f64; AXES]]) -> bool {
+    cmd.len() > 1 && moved_axes(cmd).contains(&true)
+}
+
 /// Writes one section.
 pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let cmd = dense.command;

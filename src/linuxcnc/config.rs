@@ -151,6 +151,7 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
     let max = |f: fn(&AxisProfile) -> f64| axes.iter().map(|(_, ax)| f(ax)).fold(0.0, f64::max);
     let mut axis_ini = String::new();
     let mut joint_hal = String::new();
+    let home = home(profile);
     for (j, &(a, ax)) in axes.iter().enumerate() {
         let [lo, hi] = ax.travel_mm.unwrap_or(NO_TRAVEL_MM);
         let ferror = FERROR_PERIODS * ax.vel_max_mm_s * profile.period_s();
@@ -172,7 +173,7 @@ pub fn config_with(profile: &Profile, drives: Drives) -> Result<Vec<ConfigFile>,
                 ("ACC", ax.acc_max_mm_s2.to_string()),
                 ("MIN", lo.to_string()),
                 ("MAX", hi.to_string()),
-                ("HOME", home(profile)[a].to_string()),
+                ("HOME", home[a].to_string()),
                 ("FERROR_WHY", why.to_string()),
                 ("FERROR", ferror),
                 ("MIN_FERROR", min_ferror),

@@ -70,11 +70,7 @@ pub fn job(
         return Err(refused);
     }
     // The sections that write dense blocks, as the emitter decides.
-    let mut dense = sections
-        .iter()
-        .zip(outputs)
-        .filter(|(_, o)| o.command().len() > 1 && emit::moved_axes(o.command()).contains(&true))
-        .peekable();
+    let mut dense = sections.iter().zip(outputs).filter(|(_, o)| emit::writes_dense(o.command())).peekable();
     let mut feed_word = String::from("F");
     push_shortest(&mut feed_word, 60000.0 / profile.period_ms);
     let is_dense = |line: &str| line.starts_with("G1 ") && line.split_whitespace().any(|w| w == feed_word);

@@ -120,8 +120,9 @@ pub fn profile_scaled<G: Grid + Sync + ?Sized>(nodes: &G, acc_max: &[f64; AXES],
         out
     };
     let intervals = n - 1;
-    let chunks_back: Vec<std::ops::Range<usize>> =
-        (0..intervals.div_ceil(CHUNK)).rev().map(|c| c * CHUNK..((c + 1) * CHUNK).min(intervals)).collect();
+    let chunks: Vec<std::ops::Range<usize>> =
+        (0..intervals.div_ceil(CHUNK)).map(|c| c * CHUNK..((c + 1) * CHUNK).min(intervals)).collect();
+    let chunks_back: Vec<std::ops::Range<usize>> = chunks.iter().rev().cloned().collect();
     pipelined(&chunks_back, &back, |range, pre: &[Back]| {
         for i in range.clone().rev() {
             let p = &pre[i - range.start];
@@ -154,9 +155,7 @@ pub fn profile_scaled<G: Grid + Sync + ?Sized>(nodes: &G, acc_max: &[f64; AXES],
         let b = band_lines(n0, n1, &acc_of(i));
         Fwd { join: false, ds2, n: b.n, c: b.c, d: b.d }
     };
-    let chunks_fwd: Vec<std::ops::Range<usize>> =
-        (0..intervals.div_ceil(CHUNK)).map(|c| c * CHUNK..((c + 1) * CHUNK).min(intervals)).collect();
-    pipelined(&chunks_fwd, &fwd, |range, pre: &[Fwd]| {
+    pipelined(&chunks, &fwd, |range, pre: &[Fwd]| {
         for i in range.clone() {
             let p = &pre[i - range.start];
             if p.join {

@@ -328,8 +328,8 @@ pub(crate) fn refine<F: Friction + ?Sized>(
 const REPAIR_MARGIN: usize = 20;
 /// Samples after a stretch over which [`repair`] compares the solved command with the old one.
 const REPAIR_HORIZON: usize = 2000;
-/// Second differences beyond this, mm (50,000 mm/s^2 at 1 ms, above the compensation's own
-/// peaks on the shipped machines), that change sign every period for [`ALTERNATION_PERIODS`]
+/// Second differences beyond this, mm (200,000 mm/s^2 at 1 ms, far above the compensation's
+/// own peaks on the shipped machines, some 30,000), that change sign every period for [`ALTERNATION_PERIODS`]
 /// periods in a row are the alternating mode ([`alternates`]).
 const ALTERNATION_MM: f64 = 0.2;
 pub(crate) const ALTERNATION_PERIODS: usize = 4;
@@ -611,6 +611,11 @@ const WINDOW_ITERATIONS: usize = 8;
 /// Samples before the end of motion that [`land`] solves one by one.
 pub(crate) const LANDING: usize = 6;
 
+/// The samples of the command and the states that [`land`] may change for a stop at `m`.
+pub(crate) fn landed(m: usize) -> std::ops::RangeInclusive<usize> {
+    m.saturating_sub(LANDING).max(1).min(m)..=m
+}
+
 /// The landing: the end of the motion, where the axis must stop and stick exactly at the
 /// end point (once stuck, nothing later moves it by a fraction of a micron).
 ///
@@ -637,7 +642,7 @@ pub(crate) fn land<F: Friction + ?Sized>(
         return;
     }
     let step = |s: &AxisState, x0: f64, x1: f64| model.advance(s, x0, x1);
-    for k in m.saturating_sub(LANDING).max(1)..m - 1 {
+    for k in *landed(m).start()..m - 1 {
         let s = states[k - 1];
         let g = |xk: f64| model.reach(&s, cmd[k - 1], xk) - x[k];
         let g0 = g(cmd[k]);

@@ -293,7 +293,8 @@ fn shape<F: Friction + ?Sized>(
         let finish = |mut cmd: Vec<f64>, mut states: Vec<AxisState>| {
             let from;
             if pd {
-                let (unlanded, unlanded_states) = (cmd.clone(), states.clone());
+                let span = exact::landed(m_end);
+                let unlanded = (cmd[span.clone()].to_vec(), states[span.clone()].to_vec());
                 exact::land(xd, &mut cmd, &model, &mut states, m_end);
                 cmd.truncate(m_end + 1);
                 let landed = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
@@ -302,8 +303,9 @@ fn shape<F: Friction + ?Sized>(
                 // alternating mode too (Test 2); the tail alone then brings the command back.
                 let around = m_end.saturating_sub(exact::LANDING + exact::ALTERNATION_PERIODS + 2);
                 if exact::alternates(&cmd[around..]) {
-                    (cmd, states) = (unlanded, unlanded_states);
                     cmd.truncate(m_end + 1);
+                    cmd[span.clone()].copy_from_slice(&unlanded.0);
+                    states[span].copy_from_slice(&unlanded.1);
                     let end = tail::EndState { e: cmd[m_end] - x_end, ie: states[m_end].ie };
                     with_tail(&mut cmd, end);
                 }

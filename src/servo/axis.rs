@@ -203,7 +203,7 @@ pub fn step_with<F: Friction + ?Sized>(
 
 /// [`step_with`] for many periods of one model: the loop's constants, the friction's
 /// breakaway band and the sub-step length are computed once, not once a period (a model run
-/// steps hundreds of thousands of periods, and those divisions were a fifth of a step).
+/// steps hundreds of thousands of periods; `post` on the CAM raster took some 5% less CPU).
 pub struct Stepper<'a, F: Friction + ?Sized> {
     m: &'a AxisModel,
     f: &'a F,
