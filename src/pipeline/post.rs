@@ -298,7 +298,7 @@ pub fn post_with(
                 if options.no_reshape {
                     reshape::SectionShape::default()
                 } else {
-                    reshape_command(s, &trajectory, &twins, options, &start)
+                    reshape_command(s, &trajectory, &twins, options, &start, format.decimals)
                 }
             },
             || plan_at(next),
@@ -355,13 +355,20 @@ fn reshape_command(
     twins: &[Option<AxisDrive>; AXES],
     options: &PostOptions,
     start: &[AxisState; AXES],
+    decimals: u32,
 ) -> reshape::SectionShape {
     let moved = moved_axes(s);
     let drives: [Option<AxisDrive>; AXES] = std::array::from_fn(|a| {
         let t = twins[a].as_ref().filter(|_| moved[a])?;
         Some(AxisDrive { model: t.model, friction: t.friction })
     });
-    let opts = reshape::Options { predict: true, ..reshape::Options::default() };
+    // The command is written in the section's units at the profile's decimals.
+    let unit = if s.output.inch { 25.4 } else { 1.0 };
+    let opts = reshape::Options {
+        predict: true,
+        resolution_mm: unit * 10f64.powi(-(decimals as i32)),
+        ..reshape::Options::default()
+    };
     let mut shaped = reshape::reshape_section_from(&t.points, t.period_s, &drives, options.method, &opts, start);
     // An axis the section does not move stands through it, holding its torque.
     let duration = shaped.command.len().saturating_sub(1) as f64 * t.period_s;

@@ -20,6 +20,7 @@
 //! (Test 1) and 0.23 / 0.22 um (Test 2). A friction known 1% too high costs 2.2 to 2.7 um
 //! (1% of 2000 Nm at 150 mm/s is 2 V of u, 2 um of e).
 
+mod creep;
 mod exact;
 mod kin;
 mod paper;
@@ -94,6 +95,9 @@ pub struct Options {
     /// of asking for the path from the first period (a gap of microns closed in one period:
     /// a command that alternates by tenths of a millimetre).
     pub catch_up_s: f64,
+    /// The step of the written command, mm (0: not rounded). A creep into a standstill
+    /// (`creep.rs`) needs steps well below its distance; coarser output stands as planned.
+    pub resolution_mm: f64,
 }
 
 impl Default for Options {
@@ -107,6 +111,7 @@ impl Default for Options {
             max_tail_s: 10.0,
             predict: false,
             catch_up_s: 0.05,
+            resolution_mm: 0.0,
         }
     }
 }
@@ -205,6 +210,9 @@ pub fn reshape_axis_from(
 ) -> Reshaped {
     let m = &drive.model;
     let f = drive.friction;
+    // Each long standstill between two motions is reached by a creep (`creep.rs`).
+    let crept = creep::into_standstills(x, dt, m, opts.resolution_mm);
+    let x = crept.as_deref().unwrap_or(x);
     let n = x.len();
     let still = x.windows(2).all(|w| w[0] == w[1]);
     // `post` refuses the loops the method cannot invert (`invertible`).
