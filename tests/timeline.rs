@@ -41,8 +41,15 @@ fn worst_um(src: &str, p: &Profile, reshape: bool, rapids: Rapids) -> f64 {
 fn hard_cases_of_real_jobs_in_one_continuous_run() {
     // Bounds with some room over what is measured (README): alternate 0.71 um, dwell-between
     // 0.14 um, short-cuts 0.66 um, plunge-cut-retract 0.27 to 1.2 um (its Z retract after a
-    // standstill of a minute, in the Stribeck band).
-    let cases = [("alternate", 1.0), ("dwell-between", 0.5), ("short-cuts", 1.0), ("plunge-cut-retract", 2.0)];
+    // standstill of a minute, in the Stribeck band), standstill 0.61 to 0.99 um (3.4 to 15 um
+    // before the creep into standstills).
+    let cases = [
+        ("alternate", 1.0),
+        ("dwell-between", 0.5),
+        ("short-cuts", 1.0),
+        ("plunge-cut-retract", 2.0),
+        ("standstill", 1.0),
+    ];
     for machine in MACHINES {
         let p = profile(machine);
         for (name, bound) in cases {
