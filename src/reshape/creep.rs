@@ -1,4 +1,4 @@
-//! Long standstills inside a section: the axis stops a little short and creeps in.
+//! Long standstills in a section: the axis stops a little short and creeps in.
 //!
 //! An axis that stands still is held by static friction, and any drive torque within the
 //! breakaway band holds it. Which torque it holds is then decided by the integrator, which
@@ -16,11 +16,12 @@
 //! with the loop's slow mode (the root near -ki / kp of kd s^2 + kp s + ki): after ten of its
 //! time constants both stand at the end point with the torque at the same edge, whatever the
 //! stop error was. So the desired motion is changed around each standstill of at least
-//! [`MIN_TIME_CONSTANTS`] slow time constants that the section's motion ends: the approach
+//! [`MIN_TIME_CONSTANTS`] slow time constants after a motion of the section (up to its next
+//! motion or to the section's end, where the tail then starts from the crept state): the approach
 //! stops [`CREEP_MM`] short of the end point (more than the stop errors measured, so that the
 //! machine stops short too), and the axis creeps the rest of the way in, critically damped
 //! with the slow time constant, standing exactly at the end point again well before it takes
-//! off. Measured with the twin after 80 s standing (paper-test1 / paper-test2, the trained
+//! off (or the section ends). Measured with the twin after 80 s standing (paper-test1 / paper-test2, the trained
 //! friction against the plant's, a slow approach, a 0.3 um creep): the take-off 7.2 / 4.7 um
 //! off without, 0.07 / 0.05 um with. On the corpus, README "Standstills".
 //!
@@ -78,8 +79,9 @@ pub(crate) fn into_standstills(x: &[f64], dt: f64, m: &AxisModel, resolution_mm:
             b += 1;
         }
         k = b + 1;
-        // Only a standstill between two motions: one the section ends with is the tail's.
-        if a == 0 || b + 1 >= x.len() || b - a < min_len {
+        // A standstill after a motion, up to the next one or to the section's end (the tail then
+        // starts from the crept state).
+        if a == 0 || b - a < min_len {
             continue;
         }
         // The direction the axis arrives from (past any rounding-level steps before it).
@@ -177,8 +179,10 @@ mod tests {
         assert_eq!(into_standstills(&x, dt, &machine(), 1e-4), None);
         x.splice(101..101, std::iter::repeat_n(1.0, 20_000));
         assert_eq!(into_standstills(&x, dt, &AxisModel { ki: 0.0, ..machine() }, 0.0), None);
-        // The standstill the section ends with is the tail's.
+        // A standstill the section ends with is crept into too, and ends at the end point.
         x.truncate(20_000);
-        assert_eq!(into_standstills(&x, dt, &machine(), 1e-4), None);
+        let y = into_standstills(&x, dt, &machine(), 1e-4).expect("a long standstill at the end");
+        assert_eq!(y.last(), x.last());
+        assert!(y[101] < 1.0);
     }
 }
