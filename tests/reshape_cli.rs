@@ -262,3 +262,22 @@ fn post_ends_with_its_summary_line_unless_quiet() {
     assert!(stderr(&["-q"]).lines().all(|l| !l.contains("dense blocks")));
     assert!(stderr(&["--no-reshape"]).trim_end().ends_with("3103 dense blocks, 3.103 s of motion, not reshaped"));
 }
+
+#[test]
+fn a_reshaped_inch_program_at_four_decimals_is_warned_of_once() {
+    let profile = machine::load(TRUE_MACHINE).expect("profile");
+    let src = "G20 G90 G17\nG0 X0 Y0 Z0\nG1 X1 F20\nG1 Y1\nG0 Z0.1\nG1 X0 Y0 Z0 F20\nM30\n";
+    let coarse = |o: &PostOutput| {
+        o.warnings.iter().filter(|d| d.message.contains("decimals of an inch, steps of 2.54 um")).count()
+    };
+    let out = post(src, &profile, &PostOptions::default(), &mut |_, _| {}).expect("posts");
+    assert_eq!(coarse(&out), 1, "{:?}", out.warnings);
+    let plain =
+        post(src, &profile, &PostOptions { no_reshape: true, ..Default::default() }, &mut |_, _| {}).expect("posts");
+    assert_eq!(coarse(&plain), 0);
+    let fine = Profile { decimals: 6, ..profile.clone() };
+    assert_eq!(coarse(&post(src, &fine, &PostOptions::default(), &mut |_, _| {}).expect("posts")), 0);
+    // A metric program at 4 decimals writes 0.1 um steps: nothing to say.
+    let metric = src.replace("G20", "G21");
+    assert_eq!(coarse(&post(&metric, &profile, &PostOptions::default(), &mut |_, _| {}).expect("posts")), 0);
+}

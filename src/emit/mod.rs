@@ -108,6 +108,12 @@ pub fn written_mm(x: f64, inch: bool, decimals: u32) -> f64 {
     (x * scale * pow).round() / pow / scale
 }
 
+/// The written step of a section's coordinates, mm.
+pub fn step_mm(inch: bool, decimals: u32) -> f64 {
+    let (scale, pow) = quantum(inch, decimals);
+    1.0 / pow / scale
+}
+
 /// The axes a section's command moves: the ones its dense blocks write (a section that moves
 /// none is written as its inline blocks alone).
 pub fn moved_axes(cmd: &[[f64; AXES]]) -> [bool; AXES] {

@@ -363,10 +363,9 @@ fn reshape_command(
         Some(AxisDrive { model: t.model, friction: t.friction })
     });
     // The command is written in the section's units at the profile's decimals.
-    let unit = if s.output.inch { 25.4 } else { 1.0 };
     let opts = reshape::Options {
         predict: true,
-        resolution_mm: unit * 10f64.powi(-(decimals as i32)),
+        resolution_mm: emit::step_mm(s.output.inch, decimals),
         ..reshape::Options::default()
     };
     let mut shaped = reshape::reshape_section_from(&t.points, t.period_s, &drives, options.method, &opts, start);

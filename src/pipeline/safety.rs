@@ -36,6 +36,8 @@ pub struct SafetyState {
     /// log's has been warned of.
     standing_s: [Option<f64>; AXES],
     standstill_warned: [bool; AXES],
+    /// A reshaped section written at a step too coarse for the reshaping has been warned of.
+    step_warned: bool,
 }
 
 impl SafetyState {
@@ -57,6 +59,7 @@ impl SafetyState {
             timed_warned: [false; AXES],
             standing_s: [None; AXES],
             standstill_warned: [false; AXES],
+            step_warned: false,
         }
     }
 
@@ -179,6 +182,42 @@ fn check_standstill(
     )
 }
 
+/// Written steps from this, mm, lose what the reshaping corrects: its figures are tenths of a
+/// micron (an inch program at 4 decimals writes 2.54 um steps).
+const COARSE_STEP_MM: f64 = 1e-3;
+
+/// A reshaped section written at a step coarser than [`COARSE_STEP_MM`] (once a job): the
+/// rounding alone is up to half a step of tracking error, and more where an axis stands.
+fn check_step(
+    section: &Section,
+    profile: &Profile,
+    seen: &mut SafetyState,
+    block: &dyn Fn(usize) -> Span,
+) -> Option<Diagnostic> {
+    let step = crate::emit::step_mm(section.output.inch, profile.decimals);
+    if !seen.reshaped || seen.step_warned || step < COARSE_STEP_MM {
+        return None;
+    }
+    seen.step_warned = true;
+    let unit = if section.output.inch { "an inch" } else { "a mm" };
+    Some(
+        Diagnostic::warning(
+            block(0),
+            format!(
+                "the reshaped command is written at {} decimals of {unit}, steps of {:.2} um: its corrections are \
+                 tenths of a micron, and the rounding alone costs up to half a step",
+                profile.decimals,
+                step * 1e3
+            ),
+        )
+        .with_hint(if section.output.inch {
+            "set `decimals = 6` in the profile for inch programs (0.025 um steps)"
+        } else {
+            "set `decimals = 4` or more in the profile"
+        }),
+    )
+}
+
 /// Standstills up to this long are not warned of, whatever the log had, s.
 const STANDSTILL_FLOOR_S: f64 = 1.0;
 
@@ -192,6 +231,7 @@ pub fn check_section(
     let mut diags = Vec::new();
     let block = |k: usize| block_of(section, trajectory, k);
     let dt = trajectory.period_s;
+    diags.extend(check_step(section, profile, seen, &block));
     let moved = trajectory.moved_axes();
     let timed = section.moves.iter().any(|m| matches!(m.feed, Feed::InverseTime { .. }));
     for (a, ax) in profile.axes.iter().enumerate() {
