@@ -17,13 +17,14 @@
 //! time constants both stand at the end point with the torque at the same edge, whatever the
 //! stop error was. So the desired motion is changed around each standstill of at least
 //! [`MIN_TIME_CONSTANTS`] slow time constants after a motion of the section (up to its next
-//! motion or to the section's end, where the tail then starts from the crept state): the approach
-//! stops [`CREEP_MM`] short of the end point (more than the stop errors measured, so that the
-//! machine stops short too), and the axis creeps the rest of the way in, critically damped
-//! with the slow time constant, standing exactly at the end point again well before it takes
-//! off (or the section ends). Measured with the twin after 80 s standing (paper-test1 / paper-test2, the trained
-//! friction against the plant's, a slow approach, a 0.3 um creep): the take-off 7.2 / 4.7 um
-//! off without, 0.07 / 0.05 um with. On the corpus, README "Standstills".
+//! motion or to the section's end, where the tail then starts from the crept state): the
+//! approach stops [`CREEP_MM`] short of the end point (more than the stop errors measured, so
+//! that the machine stops short too), and the axis creeps the rest of the way in, critically
+//! damped with the slow time constant, standing exactly at the end point again well before it
+//! takes off (or the section ends). Measured with the twin after 80 s standing (paper-test1 /
+//! paper-test2, the trained friction against the plant's, a slow approach, a 0.3 um creep):
+//! the take-off 7.2 / 4.7 um off without, 0.07 / 0.05 um with. On the corpus, README
+//! "Standstills".
 //!
 //! The price is the creep itself: the axis stands up to [`CREEP_MM`] short of the programmed
 //! point during the first time constants of the standstill, within the tracking error it
@@ -37,7 +38,7 @@ use crate::servo::AxisModel;
 /// approach, up to 0.6 um after a slow one (a plunge at 2 mm/s, the end of an arc whose axis
 /// turns at the end point) on the shipped machines with their trained friction. 0.3 um left
 /// those (tball.gcode's plunge: 0.9 -> 5.2 um); 0.6 um is the measured compromise.
-pub(crate) const CREEP_MM: f64 = 6e-4;
+const CREEP_MM: f64 = 6e-4;
 /// Written steps above this, mm, would round the creep away (an inch program at 4 decimals
 /// writes 2.54 um steps): the model would creep where the machine stands.
 const MAX_RESOLUTION_MM: f64 = CREEP_MM / 2.0;

@@ -210,7 +210,8 @@ pub fn reshape_axis_from(
 ) -> Reshaped {
     let m = &drive.model;
     let f = drive.friction;
-    // Each long standstill between two motions is reached by a creep (`creep.rs`).
+    // Each long standstill after a motion (up to the next one or the section's end) is reached by
+    // a creep (`creep.rs`).
     let crept = creep::into_standstills(x, dt, m, opts.resolution_mm);
     let x = crept.as_deref().unwrap_or(x);
     let n = x.len();
