@@ -42,13 +42,15 @@ fn hard_cases_of_real_jobs_in_one_continuous_run() {
     // Bounds with some room over what is measured (README): alternate 0.71 um, dwell-between
     // 0.14 um, short-cuts 0.66 um, plunge-cut-retract 0.27 to 1.2 um (its Z retract after a
     // standstill of a minute, in the Stribeck band), standstill 0.61 to 0.99 um (3.4 to 15 um
-    // before the creep into standstills).
+    // before the creep into standstills), long-dwell 1.03 / 1.98 / 0.72 um (11.0 / 2.4 / 1.8
+    // um before the model stood where the command as written leaves it).
     let cases = [
         ("alternate", 1.0),
         ("dwell-between", 0.5),
         ("short-cuts", 1.0),
         ("plunge-cut-retract", 2.0),
         ("standstill", 1.0),
+        ("long-dwell", 2.5),
     ];
     for machine in MACHINES {
         let p = profile(machine);

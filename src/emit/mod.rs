@@ -104,7 +104,12 @@ pub fn quantum(inch: bool, decimals: u32) -> (f64, f64) {
 
 /// The position that a written coordinate commands, mm: `x` rounded as the section writes it.
 pub fn written_mm(x: f64, inch: bool, decimals: u32) -> f64 {
-    let (scale, pow) = quantum(inch, decimals);
+    round_written(x, quantum(inch, decimals))
+}
+
+/// `x`, mm, rounded to the [`quantum`] `(scale, pow)` of a section's coordinates: the position
+/// its written digits command.
+pub fn round_written(x: f64, (scale, pow): (f64, f64)) -> f64 {
     (x * scale * pow).round() / pow / scale
 }
 

@@ -305,8 +305,10 @@ pub fn post_with(
         );
         let reshape::SectionShape { command, predicted, end } = shaped;
         if !options.no_reshape {
+            // The axes hold the section's last command as written.
             let last = command.last().copied().unwrap_or(trajectory.points[trajectory.points.len() - 1]);
-            timeline.after_section(last, end);
+            let q = emit::quantum(s.output.inch, format.decimals);
+            timeline.after_section(last.map(|x| emit::round_written(x, q)), end);
         }
         (next_plan, next) = (following, next + 1);
         progress(done + 0.85 * planned, total);
@@ -363,16 +365,20 @@ fn reshape_command(
         Some(AxisDrive { model: t.model, friction: t.friction })
     });
     // The command is written in the section's units at the profile's decimals.
+    let quantum = emit::quantum(s.output.inch, decimals);
     let opts = reshape::Options {
         predict: true,
         resolution_mm: emit::step_mm(s.output.inch, decimals),
+        written: Some(quantum),
         ..reshape::Options::default()
     };
     let mut shaped = reshape::reshape_section_from(&t.points, t.period_s, &drives, options.method, &opts, start);
-    // An axis the section does not move stands through it, holding its torque.
-    let duration = shaped.command.len().saturating_sub(1) as f64 * t.period_s;
+    // An axis the section does not move stands through it, holding its torque against the
+    // command as written.
+    let periods = shaped.command.len().saturating_sub(1);
     for a in (0..AXES).filter(|&a| !moved[a]) {
-        shaped.end[a] = reshape::hold(start[a], t.points[0][a], duration);
+        let x_cmd = emit::round_written(t.points[0][a], quantum);
+        shaped.end[a] = super::timeline::stand(twins[a].as_ref(), start[a], x_cmd, periods, t.period_s);
     }
     shaped
 }

@@ -83,8 +83,9 @@ impl Timeline {
                 None
             }
             Event::Dwell { s } => {
-                for a in 0..AXES {
-                    self.state[a] = self.state[a].map(|st| crate::reshape::hold(st, self.command[a], s));
+                let periods = (s / limits.period_s).round() as usize;
+                for ((state, twin), &x_cmd) in self.state.iter_mut().zip(twins).zip(&self.command) {
+                    *state = state.map(|st| stand(twin.as_ref(), st, x_cmd, periods, limits.period_s));
                 }
                 None
             }
@@ -135,9 +136,18 @@ impl Timeline {
         let settle = runs.iter().flatten().map(|r| r.1).max().unwrap_or(0);
         // Every axis stands through the whole dwell: those that settled sooner hold longer.
         for a in 0..AXES {
-            self.state[a] = runs[a].map(|(s, k)| crate::reshape::hold(s, end[a], (settle - k) as f64 * dt));
+            self.state[a] = runs[a].map(|(s, k)| stand(twins[a].as_ref(), s, end[a], settle - k, dt));
         }
         self.command = end;
         settle
+    }
+}
+
+/// An axis standing while its command holds at `x_cmd` for `periods`: run through its drive's
+/// model where it has one ([`crate::reshape::stand`]), held otherwise.
+pub fn stand(twin: Option<&AxisDrive>, s: AxisState, x_cmd: f64, periods: usize, dt: f64) -> AxisState {
+    match twin {
+        Some(t) => crate::reshape::stand(t, s, x_cmd, periods, dt),
+        None => crate::reshape::hold(s, x_cmd, periods as f64 * dt),
     }
 }

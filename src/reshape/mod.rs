@@ -65,6 +65,9 @@ const TABULATE_FROM: usize = 1000;
 const PI_ITERATIONS: usize = 30;
 /// Samples of the windows fitted at the take-off and the stop of a drive without kd.
 const PI_WINDOW: usize = 40;
+/// Samples before a section's stop from which the state it leaves is run on the command as
+/// written (`Options::written`).
+pub const WRITTEN_WINDOW: usize = 200;
 
 /// Tuning of the reshaper; the defaults are the product's.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,6 +101,12 @@ pub struct Options {
     /// The step of the written command, mm (0: not rounded). A creep into a standstill
     /// (`creep.rs`) needs steps well below its distance; coarser output stands as planned.
     pub resolution_mm: f64,
+    /// The quantum `(scale, pow)` of the written command (`emit::quantum`; `None`: not
+    /// rounded). The state a section leaves ([`Reshaped::end`]) is the model's on the command
+    /// as written over its last [`WRITTEN_WINDOW`] samples before the stop: where the axis
+    /// stands after it decides what its integrator does through the standstill that follows,
+    /// and the rounding moves that by hundredths of a micron (tenths, in inches at 4 decimals).
+    pub written: Option<(f64, f64)>,
 }
 
 impl Default for Options {
@@ -112,6 +121,7 @@ impl Default for Options {
             predict: false,
             catch_up_s: 0.05,
             resolution_mm: 0.0,
+            written: None,
         }
     }
 }
@@ -218,7 +228,8 @@ pub fn reshape_axis_from(
     let still = x.windows(2).all(|w| w[0] == w[1]);
     // `post` refuses the loops the method cannot invert (`invertible`).
     if n < 2 || still || invertible(m, method).is_err() || dt <= 0.0 {
-        let end = hold(start, x.last().copied().unwrap_or(start.x), n.saturating_sub(1) as f64 * dt);
+        let x_cmd = x.last().map_or(start.x, |&x| opts.written.map_or(x, |q| crate::emit::round_written(x, q)));
+        let end = stand(drive, start, x_cmd, n.saturating_sub(1), dt);
         return Reshaped { cmd: x.to_vec(), end, ..Default::default() };
     }
     let x_end = x[n - 1];
@@ -243,6 +254,56 @@ pub fn hold(s: AxisState, x_cmd: f64, duration_s: f64) -> AxisState {
         return s;
     }
     AxisState { ie: s.ie + (x_cmd - s.x) * duration_s, ..s }
+}
+
+/// Most periods [`stand`] runs the model for (100 s of the command held): beyond, the axis has
+/// crept onto its command long since and is [`hold`]'s.
+const STAND_MAX_PERIODS: usize = 100_000;
+
+/// The state of an axis whose command holds at `x_cmd` for `periods` periods of `dt`, run
+/// through the drive's model: [`hold`] while stiction holds it (the drive's torque drifting
+/// with the error it stands at), the model itself where that torque reaches the breakaway and
+/// the axis creeps towards its command (or where it was still moving). After a long
+/// standstill the machine stands so, its torque at the breakaway edge.
+pub fn stand(drive: &AxisDrive, s: AxisState, x_cmd: f64, periods: usize, dt: f64) -> AxisState {
+    let (m, f) = (&drive.model, drive.friction);
+    if dt <= 0.0 || periods == 0 {
+        return s;
+    }
+    let kakt = m.ka * m.kt;
+    let (hi, lo) = (f.breakaway(1.0), -f.breakaway(-1.0));
+    let stepper = crate::servo::Stepper::new(m, f, dt, auto_substeps(m, dt));
+    let (mut s, mut left, mut stepped) = (s, periods, 0);
+    while left > 0 {
+        if stepped >= STAND_MAX_PERIODS {
+            return hold(s, x_cmd, left as f64 * dt);
+        }
+        if s.v == 0.0 {
+            // Stuck, the command constant: the drive's torque is linear in time.
+            let e = x_cmd - s.x;
+            let u = |ie: f64| kakt * (m.kp * e + m.ki * ie);
+            let rate = kakt * m.ki * e;
+            let to_edge = if rate > 0.0 {
+                (hi - u(s.ie)) / rate
+            } else if rate < 0.0 {
+                (lo - u(s.ie)) / rate
+            } else {
+                f64::INFINITY
+            };
+            // Whole periods that certainly stay inside the band, in one go.
+            let free =
+                if to_edge.is_finite() { ((to_edge / dt).floor().max(1.0) as usize - 1).min(left) } else { left };
+            if free == left {
+                return hold(s, x_cmd, left as f64 * dt);
+            }
+            s = hold(s, x_cmd, free as f64 * dt);
+            left -= free;
+        }
+        stepper.step(&mut s, x_cmd, x_cmd);
+        left -= 1;
+        stepped += 1;
+    }
+    s
 }
 
 /// The reshaping proper, from the desired samples `xd` cut one sample after the motion ends
@@ -337,6 +398,15 @@ fn shape<F: Friction + ?Sized>(
                 s = model.advance(&s, cmd[k - 1], cmd[k]);
                 worst = worst.max((xd.get(k).unwrap_or(&x_end) - s.x).abs());
             }
+            // The state left is the one the command as written leaves.
+            if let Some(q) = opts.written {
+                let w0 = from.saturating_sub(WRITTEN_WINDOW);
+                s = states[w0];
+                for k in w0 + 1..cmd.len() {
+                    let r = |k: usize| crate::emit::round_written(cmd[k], q);
+                    s = model.advance(&s, r(k - 1), r(k));
+                }
+            }
             (cmd, s, worst)
         };
         let iterations = if pd { opts.max_iterations } else { opts.max_iterations.max(PI_ITERATIONS) };
@@ -392,10 +462,11 @@ fn shape<F: Friction + ?Sized>(
             model_error(xd, x_end, &cmd, dt, m, f, opts)
         }
     });
-    // The state the command leaves: the model run on to its end.
+    // The state the command leaves: the model run on to its end (on the command as written).
+    let written = |x: f64| opts.written.map_or(x, |q| crate::emit::round_written(x, q));
     let mut s = end_state;
     for w in cmd[stepped_to..].windows(2) {
-        s = model.advance(&s, w[0], w[1]);
+        s = model.advance(&s, written(w[0]), written(w[1]));
     }
     Reshaped { cmd, tail, refinement, predicted_mm, end: s }
 }
@@ -576,6 +647,41 @@ mod tests {
             }
         }
         worst
+    }
+
+    #[test]
+    fn a_standing_axis_is_the_model_standing() {
+        // Stopped 10 um short of its command, its drive's torque 20 V from the breakaway edge:
+        // the integrator reaches the edge after some 2 s and the axis creeps onto its command.
+        // `stand` is the model run period by period (within 1e-12: it jumps over the periods
+        // stiction certainly holds); `hold` alone leaves the axis short with its torque beyond the edge.
+        let drive = AxisDrive { model: model(), friction: &PLANT };
+        let (dt, x_cmd) = (1e-3, 10.0);
+        let edge = PLANT.breakaway(1.0) / (5.0 * 2.0);
+        let e = 1e-2;
+        let s0 = AxisState { x: x_cmd - e, v: 0.0, ie: (edge - 20.0 - 1000.0 * e) / 1000.0 };
+        for periods in [1_500, 5_000, 20_000] {
+            let mut s = s0;
+            let stepper = crate::servo::Stepper::new(&drive.model, drive.friction, dt, auto_substeps(&drive.model, dt));
+            for _ in 0..periods {
+                stepper.step(&mut s, x_cmd, x_cmd);
+            }
+            let stood = stand(&drive, s0, x_cmd, periods, dt);
+            assert!(
+                (stood.x - s.x).abs() < 1e-12 && (stood.ie - s.ie).abs() < 1e-12,
+                "{periods}: {stood:?} against {s:?}"
+            );
+            assert!((stood.v - s.v).abs() < 1e-9, "{periods}: {stood:?} against {s:?}");
+        }
+        // After 20 s it stands on its command (within a nanometre), its torque at the edge.
+        let s = stand(&drive, s0, x_cmd, 20_000, dt);
+        assert!((s.x - x_cmd).abs() < 1e-6, "{s:?}");
+        assert!((1000.0 * (x_cmd - s.x) + 1000.0 * s.ie - edge).abs() < 0.01, "{s:?}");
+        let held = hold(s0, x_cmd, 20.0);
+        assert_eq!(held.x, s0.x);
+        assert!(1000.0 * e + 1000.0 * held.ie > edge + 100.0);
+        // Within the band all along, `stand` is `hold`.
+        assert_eq!(stand(&drive, s0, x_cmd, 1_500, dt), hold(s0, x_cmd, 1.5));
     }
 
     #[test]
