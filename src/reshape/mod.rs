@@ -276,7 +276,22 @@ pub fn stand(drive: &AxisDrive, s: AxisState, x_cmd: f64, periods: usize, dt: f6
     let (mut s, mut left, mut stepped) = (s, periods, 0);
     while left > 0 {
         if stepped >= STAND_MAX_PERIODS {
-            return hold(s, x_cmd, left as f64 * dt);
+            // Crept long since: the integrator holds the drive at most at the breakaway edge (it
+            // creeps on by nanometres whenever it would exceed it).
+            let held = hold(s, x_cmd, left as f64 * dt);
+            if held.v != 0.0 || m.ki == 0.0 {
+                return held;
+            }
+            let e = x_cmd - held.x;
+            let u = kakt * (m.kp * e + m.ki * held.ie);
+            let edge = if u > hi {
+                hi
+            } else if u < lo {
+                lo
+            } else {
+                return held;
+            };
+            return AxisState { ie: (edge / kakt - m.kp * e) / m.ki, ..held };
         }
         if s.v == 0.0 {
             // Stuck, the command constant: the drive's torque is linear in time.
@@ -680,6 +695,10 @@ mod tests {
         let held = hold(s0, x_cmd, 20.0);
         assert_eq!(held.x, s0.x);
         assert!(1000.0 * e + 1000.0 * held.ie > edge + 100.0);
+        // A week of standing: the model for its first 100 s, then held at the edge, never past it.
+        let week = stand(&drive, s0, x_cmd, 604_800_000, dt);
+        let u = 5.0 * 2.0 * (1000.0 * (x_cmd - week.x) + 1000.0 * week.ie);
+        assert!(u.abs() <= PLANT.breakaway(1.0) + 1e-6 && (week.x - x_cmd).abs() < 1e-6, "{week:?}");
         // Within the band all along, `stand` is `hold`.
         assert_eq!(stand(&drive, s0, x_cmd, 1_500, dt), hold(s0, x_cmd, 1.5));
     }
