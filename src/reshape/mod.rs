@@ -67,7 +67,7 @@ const PI_ITERATIONS: usize = 30;
 const PI_WINDOW: usize = 40;
 /// Samples before a section's stop from which the state it leaves is run on the command as
 /// written (`Options::written`).
-pub const WRITTEN_WINDOW: usize = 200;
+const WRITTEN_WINDOW: usize = 200;
 
 /// Tuning of the reshaper; the defaults are the product's.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,7 +103,7 @@ pub struct Options {
     pub resolution_mm: f64,
     /// The quantum `(scale, pow)` of the written command (`emit::quantum`; `None`: not
     /// rounded). The state a section leaves ([`Reshaped::end`]) is the model's on the command
-    /// as written over its last [`WRITTEN_WINDOW`] samples before the stop: where the axis
+    /// as written over its last 200 samples before the stop: where the axis
     /// stands after it decides what its integrator does through the standstill that follows,
     /// and the rounding moves that by hundredths of a micron (tenths, in inches at 4 decimals).
     pub written: Option<(f64, f64)>,
@@ -123,6 +123,13 @@ impl Default for Options {
             resolution_mm: 0.0,
             written: None,
         }
+    }
+}
+
+impl Options {
+    /// The position the command `x` gives as written ([`Options::written`]), mm.
+    fn written_mm(&self, x: f64) -> f64 {
+        self.written.map_or(x, |q| crate::emit::round_written(x, q))
     }
 }
 
@@ -228,7 +235,7 @@ pub fn reshape_axis_from(
     let still = x.windows(2).all(|w| w[0] == w[1]);
     // `post` refuses the loops the method cannot invert (`invertible`).
     if n < 2 || still || invertible(m, method).is_err() || dt <= 0.0 {
-        let x_cmd = x.last().map_or(start.x, |&x| opts.written.map_or(x, |q| crate::emit::round_written(x, q)));
+        let x_cmd = x.last().map_or(start.x, |&x| opts.written_mm(x));
         let end = stand(drive, start, x_cmd, n.saturating_sub(1), dt);
         return Reshaped { cmd: x.to_vec(), end, ..Default::default() };
     }
@@ -272,6 +279,8 @@ pub fn stand(drive: &AxisDrive, s: AxisState, x_cmd: f64, periods: usize, dt: f6
     }
     let kakt = m.ka * m.kt;
     let (hi, lo) = (f.breakaway(1.0), -f.breakaway(-1.0));
+    // The drive's torque of an axis standing at `s` (no kd term: neither it nor its command moves).
+    let torque = |s: &AxisState| kakt * (m.kp * (x_cmd - s.x) + m.ki * s.ie);
     let stepper = crate::servo::Stepper::new(m, f, dt, auto_substeps(m, dt));
     let (mut s, mut left, mut stepped) = (s, periods, 0);
     while left > 0 {
@@ -282,8 +291,7 @@ pub fn stand(drive: &AxisDrive, s: AxisState, x_cmd: f64, periods: usize, dt: f6
             if held.v != 0.0 || m.ki == 0.0 {
                 return held;
             }
-            let e = x_cmd - held.x;
-            let u = kakt * (m.kp * e + m.ki * held.ie);
+            let u = torque(&held);
             let edge = if u > hi {
                 hi
             } else if u < lo {
@@ -291,17 +299,15 @@ pub fn stand(drive: &AxisDrive, s: AxisState, x_cmd: f64, periods: usize, dt: f6
             } else {
                 return held;
             };
-            return AxisState { ie: (edge / kakt - m.kp * e) / m.ki, ..held };
+            return AxisState { ie: (edge / kakt - m.kp * (x_cmd - held.x)) / m.ki, ..held };
         }
         if s.v == 0.0 {
             // Stuck, the command constant: the drive's torque is linear in time.
-            let e = x_cmd - s.x;
-            let u = |ie: f64| kakt * (m.kp * e + m.ki * ie);
-            let rate = kakt * m.ki * e;
+            let rate = kakt * m.ki * (x_cmd - s.x);
             let to_edge = if rate > 0.0 {
-                (hi - u(s.ie)) / rate
+                (hi - torque(&s)) / rate
             } else if rate < 0.0 {
-                (lo - u(s.ie)) / rate
+                (lo - torque(&s)) / rate
             } else {
                 f64::INFINITY
             };
@@ -414,12 +420,11 @@ fn shape<F: Friction + ?Sized>(
                 worst = worst.max((xd.get(k).unwrap_or(&x_end) - s.x).abs());
             }
             // The state left is the one the command as written leaves.
-            if let Some(q) = opts.written {
+            if opts.written.is_some() {
                 let w0 = from.saturating_sub(WRITTEN_WINDOW);
                 s = states[w0];
-                for k in w0 + 1..cmd.len() {
-                    let r = |k: usize| crate::emit::round_written(cmd[k], q);
-                    s = model.advance(&s, r(k - 1), r(k));
+                for w in cmd[w0..].windows(2) {
+                    s = model.advance(&s, opts.written_mm(w[0]), opts.written_mm(w[1]));
                 }
             }
             (cmd, s, worst)
@@ -478,10 +483,9 @@ fn shape<F: Friction + ?Sized>(
         }
     });
     // The state the command leaves: the model run on to its end (on the command as written).
-    let written = |x: f64| opts.written.map_or(x, |q| crate::emit::round_written(x, q));
     let mut s = end_state;
     for w in cmd[stepped_to..].windows(2) {
-        s = model.advance(&s, written(w[0]), written(w[1]));
+        s = model.advance(&s, opts.written_mm(w[0]), opts.written_mm(w[1]));
     }
     Reshaped { cmd, tail, refinement, predicted_mm, end: s }
 }
