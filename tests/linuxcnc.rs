@@ -113,7 +113,8 @@ fn check(sample: &str, machine: &str, name: &str) {
     let root = PathBuf::from(ROOT);
     let profile = machine::load(&std::fs::read_to_string(root.join(machine)).unwrap()).unwrap();
     let (out, job) = computed(&root.join(sample), &profile);
-    // Each stream's computed command as written (these samples are in mm), in program order:
+    // Each stream's computed command as written (in mm: a G20 program's dense sections are
+    // written in mm too), in program order:
     // a cut is the next run of feed rows; a rapid, the next stretch of rows that holds it.
     let dense: Vec<_> = out.sections.iter().filter(|s| emit::writes_dense(s.command())).collect();
     let streams: Vec<(bool, Vec<[f64; AXES]>)> = dense
@@ -199,6 +200,11 @@ fn butterfly_on_paper_test2() {
 #[test]
 fn corners_on_paper_test1() {
     check("samples/corners.nc", "machines/paper-test1.toml", "corners");
+}
+
+#[test]
+fn an_inch_program_on_paper_test1() {
+    check("samples/inch.nc", "machines/paper-test1.toml", "inch");
 }
 
 #[test]

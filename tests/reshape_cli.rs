@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use gcode_reshape::AXES;
-use gcode_reshape::interp::{Item, Options};
+use gcode_reshape::interp::{Dialect, Item, Options};
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::front_end;
 use gcode_reshape::pipeline::post::{PostOptions, PostOutput, post};
@@ -264,20 +264,47 @@ fn post_ends_with_its_summary_line_unless_quiet() {
 }
 
 #[test]
-fn a_reshaped_inch_program_at_four_decimals_is_warned_of_once() {
+fn an_inch_program_is_written_in_mm_where_the_controller_takes_it_and_warned_of_where_not() {
     let profile = machine::load(TRUE_MACHINE).expect("profile");
     let src = "G20 G90 G17\nG0 X0 Y0 Z0\nG1 X1 F20\nG1 Y1\nG0 Z0.1\nG1 X0 Y0 Z0 F20\nM30\n";
     let coarse = |o: &PostOutput| {
         o.warnings.iter().filter(|d| d.message.contains("decimals of an inch, steps of 2.54 um")).count()
     };
-    let out = post(src, &profile, &PostOptions::default(), &mut |_, _| {}).expect("posts");
+    // LinuxCNC and Grbl: each dense section in mm (0.1 um steps), between a G21 and a G20
+    // that comes before the program's feed is restored.
+    for dialect in [Dialect::Linuxcnc, Dialect::Grbl] {
+        let options = PostOptions { interp: Options { dialect, ..Default::default() }, ..Default::default() };
+        let out = post(src, &profile, &options, &mut |_, _| {}).expect("posts");
+        assert_eq!(coarse(&out), 0, "{:?}", out.warnings);
+        assert_eq!(out.text.matches("G21\nG93\n").count(), 3, "{}", out.text);
+        assert_eq!(out.text.matches("G94\nG20\nF20\n").count(), 3, "{}", out.text);
+        // The first cut goes to X1 inch: 25.4000 mm as written.
+        assert!(out.text.contains("\nG1 X25.4000 "), "{}", out.text);
+    }
+    // Fanuc and Haas controls take the units at the program's start only: the program's
+    // inches throughout, 2.54 um steps, said once.
+    let fanuc = PostOptions { interp: Options { dialect: Dialect::Fanuc, ..Default::default() }, ..Default::default() };
+    let out = post(src, &profile, &fanuc, &mut |_, _| {}).expect("posts");
     assert_eq!(coarse(&out), 1, "{:?}", out.warnings);
-    let plain =
-        post(src, &profile, &PostOptions { no_reshape: true, ..Default::default() }, &mut |_, _| {}).expect("posts");
-    assert_eq!(coarse(&plain), 0);
+    assert!(!out.text.contains("G21"), "{}", out.text);
+    let plain = PostOptions { no_reshape: true, ..fanuc.clone() };
+    assert_eq!(coarse(&post(src, &profile, &plain, &mut |_, _| {}).expect("posts")), 0);
     let fine = Profile { decimals: 6, ..profile.clone() };
-    assert_eq!(coarse(&post(src, &fine, &PostOptions::default(), &mut |_, _| {}).expect("posts")), 0);
-    // A metric program at 4 decimals writes 0.1 um steps: nothing to say.
+    assert_eq!(coarse(&post(src, &fine, &fanuc, &mut |_, _| {}).expect("posts")), 0);
+    // A metric program at 4 decimals writes 0.1 um steps: nothing to say, no unit change.
     let metric = src.replace("G20", "G21");
-    assert_eq!(coarse(&post(&metric, &profile, &PostOptions::default(), &mut |_, _| {}).expect("posts")), 0);
+    let out = post(&metric, &profile, &fanuc, &mut |_, _| {}).expect("posts");
+    assert_eq!(coarse(&out), 0);
+    assert_eq!(out.text.matches("G21").count(), 1);
+}
+
+#[test]
+fn a_rotary_move_on_the_modal_g0_after_a_dense_rapid_stays_a_rapid() {
+    // `A90` alone moves the rotary axis in the motion mode in force, G0 in the program; the
+    // dense blocks before it leave G1 in force, so it is written with its G0 (as the
+    // controller's XYZ rapids that rely on the modal G0 are), not run as a G1 at the feed.
+    let profile = machine::load(TRUE_MACHINE).expect("profile");
+    let src = "G21 G90\nG0 X0 Y0 Z0\nG1 X1 F100\nG0 X2\nA90\nG1 X3\nM30\n";
+    let out = post(src, &profile, &PostOptions::default(), &mut |_, _| {}).expect("posts");
+    assert!(out.text.contains("\nG94\nF100\nG0 A90\n"), "{}", out.text);
 }

@@ -43,7 +43,8 @@ fn hard_cases_of_real_jobs_in_one_continuous_run() {
     // 0.14 um, short-cuts 0.66 um, plunge-cut-retract 0.27 to 1.2 um (its Z retract after a
     // standstill of a minute, in the Stribeck band), standstill 0.61 to 0.99 um (3.4 to 15 um
     // before the creep into standstills), long-dwell 1.03 / 1.98 / 0.72 um (11.0 / 2.4 / 1.8
-    // um before the model stood where the command as written leaves it).
+    // um before the model stood where the command as written leaves it), inch 0.80 / 0.84 / 0.61
+    // um (1.8 / 2.0 / 1.8 um with its dense blocks in inches at 4 decimals, 2.54 um steps).
     let cases = [
         ("alternate", 1.0),
         ("dwell-between", 0.5),
@@ -51,6 +52,7 @@ fn hard_cases_of_real_jobs_in_one_continuous_run() {
         ("plunge-cut-retract", 2.0),
         ("standstill", 1.0),
         ("long-dwell", 2.5),
+        ("inch", 1.0),
     ];
     for machine in MACHINES {
         let p = profile(machine);

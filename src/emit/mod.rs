@@ -4,6 +4,9 @@
 //! (M62-M65, M67/M68) on their own lines, and S words on the dense block that starts at their
 //! instant (SPEC.md "Clean dense sections"; the interpreter places everything else outside).
 //!
+//! A section of a G20 program is written in mm, between a `G21` before its `G93` and a `G20`
+//! after its `G94` (before the feed is restored), except in the Fanuc dialect.
+//!
 //! Every block of a section writes every axis the section moves, at the profile's decimals,
 //! with `F` = 60000 / period_ms (G93 needs F on every block). Increments (G91) are differences
 //! of the rounded absolute positions, so rounding never drifts. Numbers are written as fixed
@@ -95,9 +98,10 @@ pub fn pass(out: &mut String, p: &Pass) {
     out.push('\n');
 }
 
-/// How coordinates are rounded, as (program units per mm, last written digits per unit).
-/// SPEC.md: `decimals` digits in every emitted coordinate, inches too (4 decimals of an inch
-/// are 2.54 um: a G20 profile wants decimals = 5).
+/// How coordinates are rounded, as (written units per mm, last written digits per unit).
+/// SPEC.md: `decimals` digits in every emitted coordinate. A G20 program's dense blocks are
+/// written in mm ([`crate::interp::OutputMode::dense_mm`]) except for Fanuc controls, whose
+/// inches at 4 decimals are 2.54 um steps.
 pub fn quantum(inch: bool, decimals: u32) -> (f64, f64) {
     (if inch { 1.0 / 25.4 } else { 1.0 }, 10f64.powi(decimals as i32))
 }
@@ -172,10 +176,13 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let mut feed = String::new();
     push_shortest(&mut feed, 60000.0 / format.period_ms);
     let d = format.decimals;
-    let (scale, pow) = quantum(s.output.inch, d);
+    let (scale, pow) = quantum(s.output.writes_inch(), d);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
     let mut prev: [f64; AXES] = std::array::from_fn(|a| units(start[a]));
+    if s.output.dense_mm {
+        out.push_str("G21\n");
+    }
     out.push_str("G93\n");
     flush_lines(out, 0);
     for (k, p) in cmd.iter().enumerate().skip(1) {
@@ -203,12 +210,17 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     flush_lines(out, usize::MAX);
     if !s.output.inverse_time {
         out.push_str("G94\n");
-        if let Some(f) = s.output.feed {
-            out.push('F');
-            push_shortest(out, f);
-            out.push('\n');
-        }
     }
+    // The program's units again before its feed (an F is read in the units in force).
+    if s.output.dense_mm {
+        out.push_str("G20\n");
+    }
+    if let Some(f) = s.output.feed.filter(|_| !s.output.inverse_time) {
+        out.push('F');
+        push_shortest(out, f);
+        out.push('\n');
+    }
+
     // An S word whose instant the motion never reached (its move took no period) stands after it.
     if let Some(w) = spindle_at(usize::MAX) {
         out.push_str(w);
@@ -243,7 +255,8 @@ mod tests {
         assert_eq!(got, want);
     }
 
-    const MM: OutputMode = OutputMode { inch: false, incremental: false, inverse_time: false, feed: Some(9000.0) };
+    const MM: OutputMode =
+        OutputMode { inch: false, dense_mm: false, incremental: false, inverse_time: false, feed: Some(9000.0) };
 
     #[test]
     fn absolute_mm() {
@@ -258,10 +271,25 @@ mod tests {
 
     #[test]
     fn incremental_inch_inverse_time() {
-        let out = OutputMode { inch: true, incremental: true, inverse_time: true, feed: Some(10.0) };
+        let out = OutputMode { inch: true, dense_mm: false, incremental: true, inverse_time: true, feed: Some(10.0) };
         // 0.0254 mm steps are 0.001 in; the increments sum to the rounded end exactly.
         let cmd = [[0.0, 0.0, 0.0], [0.0254, 0.0, 0.0], [0.0508, 0.0, 0.0], [0.127, 0.0, 0.0]];
         check(out, &cmd, &[0, 3], "G93\n(after move 0)\nG1 X0.0010 F60000\nG1 X0.0010 F60000\nG1 X0.0030 F60000\n");
+    }
+
+    #[test]
+    fn a_g20_section_is_written_in_mm_between_g21_and_g20() {
+        let out = OutputMode { inch: true, dense_mm: true, incremental: false, inverse_time: false, feed: Some(10.0) };
+        // 0.00006 mm is 0.0001 mm written, where 4 decimals of an inch would write 0.0000.
+        let cmd = [[25.4, 0.0, 0.0], [25.40006, 0.0, 0.0], [25.5, 0.0, 0.0]];
+        check(
+            out.clone(),
+            &cmd,
+            &[0, 2],
+            "G21\nG93\n(after move 0)\nG1 X25.4001 F60000\nG1 X25.5000 F60000\nG94\nG20\nF10\n",
+        );
+        let out = OutputMode { inverse_time: true, ..out };
+        check(out, &cmd, &[0, 2], "G21\nG93\n(after move 0)\nG1 X25.4001 F60000\nG1 X25.5000 F60000\nG20\n");
     }
 
     #[test]

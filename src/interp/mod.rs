@@ -195,14 +195,26 @@ pub enum Inline {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutputMode {
-    /// G20 in force: coordinates are written in inches.
+    /// G20 in force: the program's coordinates are in inches.
     pub inch: bool,
+    /// G20 in force, and the dense blocks written in mm all the same, the section standing
+    /// between a `G21` and a `G20` (4 decimals of an inch are 2.54 um steps, far coarser than
+    /// the corrections; of a mm, 0.1 um). Every dialect but Fanuc's: Fanuc and Haas controls
+    /// take the units at the program's start only.
+    pub dense_mm: bool,
     /// G91 in force: coordinates are written as increments.
     pub incremental: bool,
     /// G93 was in force in the input (then no `G94` follows the section).
     pub inverse_time: bool,
     /// The F word in force after the section, as the program wrote it (its units per minute), to restore after `G94`.
     pub feed: Option<f64>,
+}
+
+impl OutputMode {
+    /// The dense blocks' coordinates are in inches.
+    pub fn writes_inch(&self) -> bool {
+        self.inch && !self.dense_mm
+    }
 }
 
 /// Interprets a parsed program. Never panics; errors are reported with the block's span.

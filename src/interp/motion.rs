@@ -94,7 +94,13 @@ impl Interp<'_> {
             self.known[2] = false;
         }
         let end = Vec3::from(self.pos);
+        // The dense blocks before it leave G1 in force: the modal G0 that a G0 of the
+        // controller's relies on is written (an `A90` alone moves too, though not in XYZ).
+        let modal = self.options.rapids == Rapids::Dense && w.g(GGroup::Motion).is_none();
         if end == start {
+            if modal && w.rotary().is_some() {
+                e.text = Some(with_g0(b, self.block_src(b.span)));
+            }
             return;
         }
         if g53 || w.rotary().is_some() {
@@ -133,8 +139,7 @@ impl Interp<'_> {
         if followed {
             e.event = Some(Event::Rapid { from: start, to: end, known: true });
         }
-        if self.options.rapids == Rapids::Dense && w.g(GGroup::Motion).is_none() {
-            // The dense blocks before it leave G1 in force: the modal G0 it relies on is written.
+        if modal {
             e.text = Some(with_g0(b, self.block_src(b.span)));
         }
     }

@@ -80,6 +80,7 @@ impl Interp<'_> {
                 inline: Vec::new(),
                 output: OutputMode {
                     inch: self.inch,
+                    dense_mm: self.inch && self.options.dialect != super::Dialect::Fanuc,
                     incremental: self.incremental,
                     inverse_time: self.inverse_time,
                     feed: None,

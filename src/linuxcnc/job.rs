@@ -191,7 +191,7 @@ fn stream(
     let feed = is_feed(s);
     let axes: Vec<usize> = (0..AXES).filter(|&a| profile.axes[a].is_some()).collect();
     let rows = cmd.len() + 1;
-    let (scale, pow) = emit::quantum(s.output.inch, profile.decimals);
+    let (scale, pow) = emit::quantum(s.output.writes_inch(), profile.decimals);
     let mut text = String::with_capacity(rows * 12 * (axes.len() + 1) + 256);
     text.push_str(&format!(
         "# gcode-reshape {} stream {n} of {program}: the {} from line {}, {rows} rows of {} ms\n",
@@ -224,7 +224,7 @@ fn stream(
     let mut speed = "=";
     let mut row = |text: &mut String, k: usize, p: &[f64; AXES], speed: &str, feed: bool| {
         for &a in &axes {
-            push_shortest(text, emit::written_mm(p[a], s.output.inch, profile.decimals));
+            push_shortest(text, emit::written_mm(p[a], s.output.writes_inch(), profile.decimals));
             text.push(' ');
         }
         text.push_str(speed);
@@ -246,7 +246,7 @@ fn stream(
 /// dense blocks would write the end (units, decimals, absolute or incremental).
 fn catch_up(s: &Section, cmd: &[[f64; AXES]], decimals: u32) -> String {
     let moved = emit::moved_axes(cmd);
-    let (scale, pow) = emit::quantum(s.output.inch, decimals);
+    let (scale, pow) = emit::quantum(s.output.writes_inch(), decimals);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
     let end = cmd.last().expect("a dense section has samples");
@@ -320,18 +320,19 @@ mod tests {
 
     #[test]
     fn the_catch_up_is_written_as_the_dense_blocks() {
-        // Incremental: from the section's start. Inches: in inches at the profile's decimals.
+        // Incremental: from the section's start. Inches: in mm between the section's G21 and
+        // G20, as its dense blocks were.
         check(
             "G21 G90\nG0 X1 Y1\nG91\nG1 X2 F6000\nM30\n",
             "G21 G90\nG0 X1 Y1\nG4 P0.000\nG91\nG93\nM100 P1 Q{rows}\nG0 X2.0000\nM101\nG94\nF6000\nM30\n",
         );
         check(
             "G20 G90\nG0 X0 Y0\nG1 X0.1 F60\nM30\n",
-            "G20 G90\nG0 X0 Y0\nG93\nM100 P1 Q{rows}\nG0 X0.1000\nM101\nG94\nF60\nM30\n",
+            "G20 G90\nG0 X0 Y0\nG21\nG93\nM100 P1 Q{rows}\nG0 X2.5400\nM101\nG94\nG20\nF60\nM30\n",
         );
         let (_, job) = post("G20 G90\nG0 X0 Y0\nG1 X0.1 F60\nM30\n").unwrap();
         assert!(job.streams[0].text.contains("\n2.54 0 0 = 1 0\n"), "rows in mm");
-        assert!(job.streams[0].text.contains("\n# quantum_mm: 0.00254\n"));
+        assert!(job.streams[0].text.contains("\n# quantum_mm: 0.0001\n"), "{}", job.streams[0].text);
     }
 
     #[test]

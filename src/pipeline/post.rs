@@ -307,7 +307,7 @@ pub fn post_with(
         if !options.no_reshape {
             // The axes hold the section's last command as written.
             let last = command.last().copied().unwrap_or(trajectory.points[trajectory.points.len() - 1]);
-            let q = emit::quantum(s.output.inch, format.decimals);
+            let q = emit::quantum(s.output.writes_inch(), format.decimals);
             timeline.after_section(last.map(|x| emit::round_written(x, q)), end);
         }
         (next_plan, next) = (following, next + 1);
@@ -365,10 +365,10 @@ fn reshape_command(
         Some(AxisDrive { model: t.model, friction: t.friction })
     });
     // The command is written in the section's units at the profile's decimals.
-    let quantum = emit::quantum(s.output.inch, decimals);
+    let quantum = emit::quantum(s.output.writes_inch(), decimals);
     let opts = reshape::Options {
         predict: true,
-        resolution_mm: emit::step_mm(s.output.inch, decimals),
+        resolution_mm: emit::step_mm(s.output.writes_inch(), decimals),
         written: Some(quantum),
         ..reshape::Options::default()
     };

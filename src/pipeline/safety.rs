@@ -194,12 +194,12 @@ fn check_step(
     seen: &mut SafetyState,
     block: &dyn Fn(usize) -> Span,
 ) -> Option<Diagnostic> {
-    let step = crate::emit::step_mm(section.output.inch, profile.decimals);
+    let step = crate::emit::step_mm(section.output.writes_inch(), profile.decimals);
     if !seen.reshaped || seen.step_warned || step < COARSE_STEP_MM {
         return None;
     }
     seen.step_warned = true;
-    let unit = if section.output.inch { "an inch" } else { "a mm" };
+    let unit = if section.output.writes_inch() { "an inch" } else { "a mm" };
     Some(
         Diagnostic::warning(
             block(0),
@@ -210,7 +210,7 @@ fn check_step(
                 step * 1e3
             ),
         )
-        .with_hint(if section.output.inch {
+        .with_hint(if section.output.writes_inch() {
             "set `decimals = 6` in the profile for inch programs (0.025 um steps)"
         } else {
             "set `decimals = 4` or more in the profile"
@@ -407,7 +407,7 @@ mod tests {
             move_end_sample.push(points.len() - 1);
         }
         let start = Vec3::new(xs[0], 0.0, 0.0);
-        let output = OutputMode { inch: false, incremental: false, inverse_time: false, feed: None };
+        let output = OutputMode { inch: false, dense_mm: false, incremental: false, inverse_time: false, feed: None };
         let s = Section { start, moves, inline: Vec::new(), output };
         (s, Trajectory { period_s: 1e-3, points, move_end_sample })
     }

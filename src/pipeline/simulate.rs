@@ -294,7 +294,7 @@ fn written(cmd: &[[f64; AXES]], section: &Section, profile: &Profile) -> Vec<[f6
     cmd.iter()
         .map(|p| {
             std::array::from_fn(|a| {
-                if moved[a] { emit::written_mm(p[a], section.output.inch, profile.decimals) } else { p[a] }
+                if moved[a] { emit::written_mm(p[a], section.output.writes_inch(), profile.decimals) } else { p[a] }
             })
         })
         .collect()
