@@ -220,7 +220,6 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
         push_shortest(out, f);
         out.push('\n');
     }
-
     // An S word whose instant the motion never reached (its move took no period) stands after it.
     if let Some(w) = spindle_at(usize::MAX) {
         out.push_str(w);

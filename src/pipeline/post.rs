@@ -364,7 +364,8 @@ fn reshape_command(
         let t = twins[a].as_ref().filter(|_| moved[a])?;
         Some(AxisDrive { model: t.model, friction: t.friction })
     });
-    // The command is written in the section's units at the profile's decimals.
+    // The command is written at the profile's decimals in the units of the dense blocks
+    // (`OutputMode::writes_inch`).
     let quantum = emit::quantum(s.output.writes_inch(), decimals);
     let opts = reshape::Options {
         predict: true,

@@ -1,7 +1,7 @@
 //! `simulate`: run a program through the digital twin of the profile.
 //!
 //! The program is posted by `post` itself (`--no-reshape` unless `--reshape`: its plan, its
-//! reshaping, its dwells, its command rounded as written in each section's units) and the
+//! reshaping, its dwells, its command rounded as each section writes it) and the
 //! whole of it is one continuous run of each moved axis's model with the profile's `plant`
 //! friction (SPEC.md "The whole timeline"): the dense sections (cuts and dense rapids), the
 //! controller's rapids between them (a straight line rest to rest at the axes' limits, then
@@ -288,7 +288,8 @@ fn quantise(x: f64, res_mm: f64) -> f64 {
 }
 
 /// The command as the section writes it: each moved axis rounded to the profile's decimals in
-/// the section's units (a G20 section in inches).
+/// the units its dense blocks are written in (`OutputMode::writes_inch`: mm, but for a G20
+/// section under the Fanuc dialect).
 fn written(cmd: &[[f64; AXES]], section: &Section, profile: &Profile) -> Vec<[f64; AXES]> {
     let moved = emit::moved_axes(cmd);
     cmd.iter()
