@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use gcode_reshape::emit;
+use gcode_reshape::interp::OutputMode;
 use gcode_reshape::linuxcnc::{Job, post_job};
 use gcode_reshape::machine::{self, Profile};
 use gcode_reshape::pipeline::post::{PostOptions, PostOutput};
@@ -78,6 +79,9 @@ fn play_with(
     Some((rows, String::from_utf8_lossy(&out.stderr).into_owned()))
 }
 
+/// How the streams' commands are written: in mm (a G20 program's dense sections are too).
+const MM: OutputMode = OutputMode { inch: false, dense_mm: false, incremental: false, inverse_time: false, feed: None };
+
 /// The job as the harness wrote it (`--start home --pauses hold`: the machine stands where
 /// homing left it, and a tool change leaves it there), computed here again.
 fn computed(sample: &Path, profile: &Profile) -> (PostOutput, Job) {
@@ -121,7 +125,7 @@ fn check(sample: &str, machine: &str, name: &str) {
         .iter()
         .map(|s| s.command())
         .zip(&job.streams)
-        .map(|(c, s)| (s.feed, c.iter().map(|p| p.map(|x| emit::written_mm(x, false, profile.decimals))).collect()))
+        .map(|(c, s)| (s.feed, c.iter().map(|p| p.map(|x| emit::written_mm(x, &MM, profile.decimals))).collect()))
         .collect();
     assert_eq!(streams.len(), job.streams.len());
     let written = |p: &[f64; AXES]| -> [String; AXES] { p.map(|x| format!("{:.6}", x + 0.0)) }; // -0 is written 0
@@ -225,7 +229,7 @@ fn an_abort_stops_the_stream_at_once_and_hands_the_drives_back() {
     let cmd: Vec<[String; AXES]> = cut
         .command()
         .iter()
-        .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, false, profile.decimals) + 0.0)))
+        .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, &MM, profile.decimals) + 0.0)))
         .collect();
     let runs = feed_runs(&rows);
     assert_eq!(runs.len(), 1, "{said}");
@@ -318,7 +322,7 @@ fn outputs_and_s_along_a_cut_change_at_their_samples() {
         out.sections[n]
             .command()
             .iter()
-            .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, false, profile.decimals) + 0.0)))
+            .map(|p| p.map(|x| format!("{:.6}", emit::written_mm(x, &MM, profile.decimals) + 0.0)))
             .collect()
     };
     assert_eq!(len, cmd(0).len());

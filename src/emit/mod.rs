@@ -16,7 +16,7 @@
 pub mod expand;
 mod number;
 
-use crate::interp::{Inline, Item, Pass, Section, Toolpath};
+use crate::interp::{Inline, Item, OutputMode, Pass, Section, Toolpath};
 use crate::{AXES, AXIS_NAMES};
 
 pub use number::{push_fixed, push_shortest};
@@ -98,17 +98,18 @@ pub fn pass(out: &mut String, p: &Pass) {
     out.push('\n');
 }
 
-/// How coordinates are rounded, as (written units per mm, last written digits per unit).
-/// SPEC.md: `decimals` digits in every emitted coordinate. A G20 program's dense blocks are
-/// written in mm ([`crate::interp::OutputMode::dense_mm`]) except for Fanuc controls, whose
-/// inches at 4 decimals are 2.54 um steps.
-pub fn quantum(inch: bool, decimals: u32) -> (f64, f64) {
-    (if inch { 1.0 / 25.4 } else { 1.0 }, 10f64.powi(decimals as i32))
+/// How a section's coordinates are rounded, as (written units per mm, last written digits per
+/// unit). SPEC.md: `decimals` digits in every emitted coordinate. The units are the dense
+/// blocks' ([`OutputMode::writes_inch`]): a G20 program's are written in mm
+/// ([`OutputMode::dense_mm`]) except for Fanuc controls, whose inches at 4 decimals are 2.54 um
+/// steps.
+pub fn quantum(output: &OutputMode, decimals: u32) -> (f64, f64) {
+    (if output.writes_inch() { 1.0 / 25.4 } else { 1.0 }, 10f64.powi(decimals as i32))
 }
 
 /// The position that a written coordinate commands, mm: `x` rounded as the section writes it.
-pub fn written_mm(x: f64, inch: bool, decimals: u32) -> f64 {
-    round_written(x, quantum(inch, decimals))
+pub fn written_mm(x: f64, output: &OutputMode, decimals: u32) -> f64 {
+    round_written(x, quantum(output, decimals))
 }
 
 /// `x`, mm, rounded to the [`quantum`] `(scale, pow)` of a section's coordinates: the position
@@ -118,8 +119,8 @@ pub fn round_written(x: f64, (scale, pow): (f64, f64)) -> f64 {
 }
 
 /// The written step of a section's coordinates, mm.
-pub fn step_mm(inch: bool, decimals: u32) -> f64 {
-    let (scale, pow) = quantum(inch, decimals);
+pub fn step_mm(output: &OutputMode, decimals: u32) -> f64 {
+    let (scale, pow) = quantum(output, decimals);
     1.0 / pow / scale
 }
 
@@ -176,7 +177,7 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     let mut feed = String::new();
     push_shortest(&mut feed, 60000.0 / format.period_ms);
     let d = format.decimals;
-    let (scale, pow) = quantum(s.output.writes_inch(), d);
+    let (scale, pow) = quantum(&s.output, d);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
     let mut prev: [f64; AXES] = std::array::from_fn(|a| units(start[a]));

@@ -191,7 +191,7 @@ fn stream(
     let feed = is_feed(s);
     let axes: Vec<usize> = (0..AXES).filter(|&a| profile.axes[a].is_some()).collect();
     let rows = cmd.len() + 1;
-    let (scale, pow) = emit::quantum(s.output.writes_inch(), profile.decimals);
+    let (scale, pow) = emit::quantum(&s.output, profile.decimals);
     let mut text = String::with_capacity(rows * 12 * (axes.len() + 1) + 256);
     text.push_str(&format!(
         "# gcode-reshape {} stream {n} of {program}: the {} from line {}, {rows} rows of {} ms\n",
@@ -224,7 +224,7 @@ fn stream(
     let mut speed = "=";
     let mut row = |text: &mut String, k: usize, p: &[f64; AXES], speed: &str, feed: bool| {
         for &a in &axes {
-            push_shortest(text, emit::written_mm(p[a], s.output.writes_inch(), profile.decimals));
+            push_shortest(text, emit::round_written(p[a], (scale, pow)));
             text.push(' ');
         }
         text.push_str(speed);
@@ -246,7 +246,7 @@ fn stream(
 /// dense blocks would write the end (units, decimals, absolute or incremental).
 fn catch_up(s: &Section, cmd: &[[f64; AXES]], decimals: u32) -> String {
     let moved = emit::moved_axes(cmd);
-    let (scale, pow) = emit::quantum(s.output.writes_inch(), decimals);
+    let (scale, pow) = emit::quantum(&s.output, decimals);
     let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
     let end = cmd.last().expect("a dense section has samples");

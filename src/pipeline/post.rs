@@ -307,7 +307,7 @@ pub fn post_with(
         if !options.no_reshape {
             // The axes hold the section's last command as written.
             let last = command.last().copied().unwrap_or(trajectory.points[trajectory.points.len() - 1]);
-            let q = emit::quantum(s.output.writes_inch(), format.decimals);
+            let q = emit::quantum(&s.output, format.decimals);
             timeline.after_section(last.map(|x| emit::round_written(x, q)), end);
         }
         (next_plan, next) = (following, next + 1);
@@ -366,10 +366,10 @@ fn reshape_command(
     });
     // The command is written at the profile's decimals in the units of the dense blocks
     // (`OutputMode::writes_inch`).
-    let quantum = emit::quantum(s.output.writes_inch(), decimals);
+    let quantum = emit::quantum(&s.output, decimals);
     let opts = reshape::Options {
         predict: true,
-        resolution_mm: emit::step_mm(s.output.writes_inch(), decimals),
+        resolution_mm: emit::step_mm(&s.output, decimals),
         written: Some(quantum),
         ..reshape::Options::default()
     };

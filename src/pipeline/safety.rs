@@ -194,7 +194,7 @@ fn check_step(
     seen: &mut SafetyState,
     block: &dyn Fn(usize) -> Span,
 ) -> Option<Diagnostic> {
-    let step = crate::emit::step_mm(section.output.writes_inch(), profile.decimals);
+    let step = crate::emit::step_mm(&section.output, profile.decimals);
     if !seen.reshaped || seen.step_warned || step < COARSE_STEP_MM {
         return None;
     }

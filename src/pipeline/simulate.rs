@@ -292,11 +292,6 @@ fn quantise(x: f64, res_mm: f64) -> f64 {
 /// section under the Fanuc dialect).
 fn written(cmd: &[[f64; AXES]], section: &Section, profile: &Profile) -> Vec<[f64; AXES]> {
     let moved = emit::moved_axes(cmd);
-    cmd.iter()
-        .map(|p| {
-            std::array::from_fn(|a| {
-                if moved[a] { emit::written_mm(p[a], section.output.writes_inch(), profile.decimals) } else { p[a] }
-            })
-        })
-        .collect()
+    let q = emit::quantum(&section.output, profile.decimals);
+    cmd.iter().map(|p| std::array::from_fn(|a| if moved[a] { emit::round_written(p[a], q) } else { p[a] })).collect()
 }
