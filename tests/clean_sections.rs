@@ -235,7 +235,7 @@ fn check_clean(text: &str, sections: &[(&Section, usize)]) -> Result<(), String>
     Ok(())
 }
 
-/// Feed moves with a length, in mm: our own front end's reading of a program.
+/// Feed moves that rs274 prints as moving, in mm: our own front end's reading of a program.
 fn our_feeds(text: &str) -> Vec<[f64; 3]> {
     // The output's G0s are rapids, not feed moves: read as the controller's.
     let (toolpath, _) = front_end(text, &Options { rapids: Rapids::Controller, ..Options::default() });
@@ -245,7 +245,12 @@ fn our_feeds(text: &str) -> Vec<[f64; 3]> {
             let mut at: [f64; 3] = s.start.into();
             for m in &s.moves {
                 let end: [f64; 3] = m.curve.end_point().into();
-                if end != at {
+                // A move rs274 prints as the point before (its 4 decimals of a mm, the units
+                // of the dense blocks) is none to it: the first block of a section after a
+                // standstill, whose ramp starts below the written digits, restating an axis
+                // the program set in inches (-0.0984 in is -2.49936 mm, written -2.4994).
+                let printed = |v: f64| (v * 1e4).round();
+                if (0..3).any(|k| printed(end[k]) != printed(at[k])) {
                     out.push(end);
                 }
                 at = end;

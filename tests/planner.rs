@@ -144,9 +144,11 @@ fn corners_stop_exactly_without_tolerance() {
         // Exact stop: the samples around the corner are within a sample's stroke of it.
         assert!((v(&t.points[k - 1]) - c).norm() < 2e-3);
     }
-    // Each 10 mm edge from rest to rest: a triangle profile of 2 sqrt(10 / 3000) = 0.115 s.
+    // Each 10 mm edge from rest to rest: a triangle profile of 2 sqrt(10 / 3000) = 0.115 s, the
+    // first two 10 ms longer (their time laws averaged over a tenth of their 116 samples; the
+    // section's last stretch keeps its plain law; each rounded up to whole periods).
     let time = (t.points.len() - 1) as f64 * 1e-3;
-    assert!((time - 3.0 * 2.0 * (10.0f64 / 3000.0).sqrt()).abs() < 0.01, "{time}");
+    assert!((time - (3.0 * 2.0 * (10.0f64 / 3000.0).sqrt() + 2.0 * 0.010)).abs() < 0.006, "{time}");
 }
 
 #[test]

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use super::Limits;
 use super::path::{ACC_MARGIN, Node, Path};
-use super::sample::{self, RunSamples, arr, mark_move_ends, point_at, time_law};
+use super::sample::{self, RunSamples, arr, average, mark_move_ends, point_at, time_law};
 use super::topp::{self, Profile};
 use crate::AXES;
 use crate::geometry::Vec3;
@@ -372,34 +372,6 @@ impl Stretch<'_, '_> {
             }
         }
     }
-}
-
-/// The moving average of `m` samples of `s`, padded with its first value before and its last
-/// after: `s.len() + m - 1` samples from s[0] to s[last], both exact. A running sum of the
-/// deviations from a reference value, restarted (summed afresh) every block so that rounding
-/// cannot drift: O(len) whatever m, blocks in parallel, the same values on every run.
-fn average(s: &[f64], m: usize) -> Vec<f64> {
-    let n = s.len();
-    let last = n - 1;
-    let at = |k: isize| s[k.clamp(0, last as isize) as usize];
-    let len = n + m - 1;
-    let block = m.max(1024);
-    let mut out = vec![0.0; len];
-    out.par_chunks_mut(block).enumerate().for_each(|(b, chunk)| {
-        let k0 = (b * block) as isize;
-        let r = at(k0);
-        let mut sum: f64 = (0..m as isize).map(|j| at(k0 - j) - r).sum();
-        for (i, o) in chunk.iter_mut().enumerate() {
-            let k = k0 + i as isize;
-            if i > 0 {
-                sum += (at(k) - r) - (at(k - m as isize) - r);
-            }
-            *o = r + sum / m as f64;
-        }
-    });
-    out[0] = s[0];
-    out[len - 1] = s[last];
-    out
 }
 
 #[cfg(test)]

@@ -104,7 +104,7 @@ pub fn plan(start: Vec3, moves: &[Move], limits: &Limits) -> Result<Trajectory, 
                 })?
             } else {
                 let prof = topp::profile(&path.nodes, &limits.acc_max_mm_s2);
-                sample::sample_planned(&path, &prof, limits.period_s, start, end)
+                sample::sample_ramped(&path, &prof, limits, start, end)
             }
         };
         let offset = traj.points.len() - 1;
@@ -201,13 +201,37 @@ pub(crate) mod tests {
     const R150: Feed = Feed::Rate { mm_s: 150.0 };
 
     #[test]
-    fn a_long_line_is_a_trapezoid() {
+    fn a_long_line_is_a_trapezoid_ramped_unless_it_ends_the_run() {
         // L / F + F / A at the planner's margin on A: 0.6667 + 0.0503 s.
+        let ideal = 100.0 / 150.0 + 150.0 / (3000.0 * path::ACC_MARGIN);
+        // Alone, it ends the run: its stop is the section's, planned as it is.
         let t = planned(vec![line([0.0; 3], [100.0, 0.0, 0.0], R150)]);
         let time = (t.points.len() - 1) as f64 * 1e-3;
-        let ideal = 100.0 / 150.0 + 150.0 / (3000.0 * path::ACC_MARGIN);
         assert!((time - ideal).abs() < 2e-3, "{time} vs {ideal}");
         assert_eq!(t.points.last().unwrap(), &[100.0, 0.0, 0.0]);
+        // Followed by a corner that stops: averaged over the window, one period less longer.
+        let t =
+            planned(vec![line([0.0; 3], [100.0, 0.0, 0.0], R150), line([100.0, 0.0, 0.0], [100.0, 10.0, 0.0], R150)]);
+        let k = t.move_end_sample[0];
+        let time = k as f64 * 1e-3;
+        let ramped = ideal + (sample::RAMP_PERIODS - 1) as f64 * 1e-3;
+        assert!((time - ramped).abs() < 2e-3, "{time} vs {ramped}");
+        assert_eq!(t.points[k], [100.0, 0.0, 0.0]);
+        // Its acceleration never jumps: it ramps over the window, within the limit.
+        let x = t.axis(0);
+        let d2: Vec<f64> = x[..=k + 1].windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]) / 1e-6).collect();
+        assert!(d2.iter().all(|a| a.abs() <= 3000.0), "acceleration beyond the limit");
+        let step = d2.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+        assert!(step <= 2.0 * 3000.0 / sample::RAMP_PERIODS as f64 * 1.01, "the acceleration steps by {step}");
+    }
+
+    #[test]
+    fn each_stop_inside_a_run_falls_on_a_sample() {
+        // Two lines at a right angle stop at the corner (corner_tolerance 0).
+        let t = planned(vec![line([0.0; 3], [10.0, 0.0, 0.0], R150), line([10.0, 0.0, 0.0], [10.0, 10.0, 0.0], R150)]);
+        let k = t.move_end_sample[0];
+        assert_eq!(t.points[k], [10.0, 0.0, 0.0]);
+        assert!(t.points[k - 1][0] < 10.0 && t.points[k + 1][1] > 0.0);
     }
 
     #[test]
