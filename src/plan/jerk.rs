@@ -211,7 +211,7 @@ impl Stretch<'_, '_> {
             let mut su: Vec<f64> = time_law(&work, &prof, self.limits.period_s).iter().map(|&(_, s)| s).collect();
             su.push(nodes[n - 1].s);
             let sf = average(&su, self.m);
-            let at = self.intervals(&sf);
+            let at = sample::intervals(self.nodes, self.a, self.b, &sf);
             let mut points: Vec<[f64; AXES]> = Vec::with_capacity(sf.len());
             points.push(p0);
             points.par_extend(
@@ -253,20 +253,6 @@ impl Stretch<'_, '_> {
             }
         }
         used
-    }
-
-    /// The grid interval (a node index of the whole path) and arc length of every sample.
-    fn intervals(&self, sf: &[f64]) -> Vec<(usize, f64)> {
-        let nodes = self.nodes;
-        let mut i = self.a;
-        sf.iter()
-            .map(|&s| {
-                while i + 1 < self.b && nodes[i + 1].s <= s {
-                    i += 1;
-                }
-                (i, s.clamp(nodes[i].s, nodes[i + 1].s.max(nodes[i].s)))
-            })
-            .collect()
     }
 
     /// The static cap on the squared speed at arc length `s` in interval `i`, linear between

@@ -55,27 +55,15 @@ pub(super) fn point_at(path: &Path, i: usize, s: f64) -> Vec3 {
 /// most of the interval (trident-xy-yz-zx.ngc: 1.5 um along the curve mapped to 3 nm).
 const HERMITE_M_RATIO: f64 = 4.0;
 
-/// The parameter in [u0, u1] at the share `x` of the interval's arc length, the length by
-/// 8-point Gauss-Legendre quadrature of the parameter speed, solved by bisection.
+/// The parameter in [u0, u1] at the share `x` of the interval's arc length, the length by the
+/// 5-point Gauss-Legendre rule on the parameter speed, solved by bisection.
 fn by_arc_length(piece: &super::path::Piece, u0: f64, u1: f64, x: f64) -> f64 {
-    const GL: [(f64, f64); 4] = [
-        (0.183_434_642_495_649_8, 0.362_683_783_378_362),
-        (0.525_532_409_916_329, 0.313_706_645_877_887_3),
-        (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
-        (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
-    ];
-    let length = |a: f64, b: f64| {
-        let (c, r) = (0.5 * (a + b), 0.5 * (b - a));
-        GL.iter()
-            .map(|&(t, w)| w * (piece.derivs(c - r * t).d1.norm() + piece.derivs(c + r * t).d1.norm()))
-            .sum::<f64>()
-            * r
-    };
-    let target = x * length(u0, u1);
-    let (mut lo, mut hi) = (u0.min(u1), u0.max(u1));
+    let length = |b: f64| crate::geometry::length::gauss5(&mut |u| piece.derivs(u).d1.norm(), u0, b);
+    let target = x * length(u1);
+    let (mut lo, mut hi) = (u0, u1);
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if length(u0.min(u1), mid) < target {
+        if length(mid) < target {
             lo = mid;
         } else {
             hi = mid;
@@ -272,7 +260,8 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
     }
     let (dt, creep) = durations(nodes, prof, period_s);
     if creep {
-        return sample_planned(path, prof, period_s, start, end);
+        // Crossed at the creep speed throughout: one law, as `sample_planned` makes it.
+        return samples_of(path, &law_between(nodes, prof, &dt, true, 0, n - 1, period_s), start, end);
     }
     // Stretches between the run's exact stops, by their first and last node.
     let mut bounds = vec![0];
@@ -298,16 +287,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
             continue;
         }
         let sf = average(&s, window);
-        let mut i = a;
-        let ramped: Vec<(usize, f64)> = sf[..sf.len() - 1]
-            .iter()
-            .map(|&s| {
-                while i + 1 < b && nodes[i + 1].s <= s {
-                    i += 1;
-                }
-                (i, s.clamp(nodes[i].s, nodes[i + 1].s.max(nodes[i].s)))
-            })
-            .collect();
+        let ramped = intervals(nodes, a, b, &sf[..sf.len() - 1]);
         if within_limits(nodes, &ramped, nodes[b].s, limits) {
             at.extend(ramped);
         } else {
@@ -319,6 +299,20 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
         at.push((0, nodes[0].s));
     }
     samples_of(path, &at, start, end)
+}
+
+/// The grid interval (a node index of the whole path) and arc length of every sample of the
+/// time law `sf` of the stretch from node `a` to node `b` (nondecreasing, within the stretch).
+pub(super) fn intervals<G: Grid + ?Sized>(nodes: &G, a: usize, b: usize, sf: &[f64]) -> Vec<(usize, f64)> {
+    let mut i = a;
+    sf.iter()
+        .map(|&s| {
+            while i + 1 < b && nodes[i + 1].s <= s {
+                i += 1;
+            }
+            (i, s.clamp(nodes[i].s, nodes[i + 1].s.max(nodes[i].s)))
+        })
+        .collect()
 }
 
 /// Whether the samples `at` of a stretch (its end at arc length `s_end` after them) keep the
