@@ -3,7 +3,9 @@
 usage: capture.py DRIVER.out.json CAPTURE.raw "x y z" PERIOD_NS OUT.csv ["SIGNAL ..."]
 The raw rows are `n`, each joint's drive command, the spindle speed, the cut flag, each extra
 signal (GR_PLAY_PINS), halui's program-is-running;
-the CSV holds the rows from the first to the last with the program running, t = k * period:
+the CSV holds the rows from the first with the program running to the last with it running or,
+where later, the drives' last move after it (halui sees the interpreter idle on its own cycle,
+which may come before the joints' last period of motion), t = k * period:
 `t,x,y,z,feed`, then one column per extra signal, as halsampler printed it.
 """
 import json
@@ -48,9 +50,15 @@ def mm(text):
 
 
 cut = 1 + len(coords) + 1
+# The end: the last row running, or the last that moved a drive after it (the last MDI step after
+# an abort, on a fast machine, came a period after halui's program-is-running fell).
+end = running[-1]
+moves = [i for i in range(end + 1, len(rows)) if rows[i][1 : 1 + len(coords)] != rows[i - 1][1 : 1 + len(coords)]]
+if moves:
+    end = moves[-1]
 with open(csv, "w") as f:
     f.write(",".join(["t,x,y,z,feed"] + extra) + "\n")
-    for k, x in enumerate(rows[running[0] : running[-1] + 1]):
+    for k, x in enumerate(rows[running[0] : end + 1]):
         pos = {c: mm(x[1 + j]) for j, c in enumerate(coords)}
         more = "".join("," + v for v in x[cut + 1 : cut + 1 + len(extra)])
         f.write("%.6f,%s,%s,%s,%s%s\n" % (k * period_s, pos.get("x", "0.000000"), pos.get("y", "0.000000"), pos.get("z", "0.000000"), x[cut], more))
