@@ -42,16 +42,19 @@ fn hard_cases_of_real_jobs_in_one_continuous_run() {
     // Bounds with some room over what is measured (README): alternate 0.71 um, dwell-between
     // 0.14 um, short-cuts 0.66 um, plunge-cut-retract 0.27 to 1.2 um (its Z retract after a
     // standstill of a minute, in the Stribeck band), standstill 0.61 to 0.99 um (3.4 to 15 um
-    // before the creep into standstills), long-dwell 1.03 / 1.98 / 0.72 um (11.0 / 2.4 / 1.8
-    // um before the model stood where the command as written leaves it), inch 0.80 / 0.84 / 0.61
-    // um (1.8 / 2.0 / 1.8 um with its dense blocks in inches at 4 decimals, 2.54 um steps).
+    // before the creep into standstills), long-dwell 0.63 / 0.62 / 0.64 um (1.05 / 1.85 /
+    // 0.72 um before its standstills were crept into through the sections' ends; 11.0 / 2.4 /
+    // 1.8 um before the model stood where the command as written leaves it), cure-dwells 0.63 /
+    // 0.62 / 0.64 um (8.3 / 14.3 / 5.4 um before the creep), inch 0.80 / 0.84 / 0.61 um (1.8 /
+    // 2.0 / 1.8 um with its dense blocks in inches at 4 decimals, 2.54 um steps).
     let cases = [
         ("alternate", 1.0),
         ("dwell-between", 0.5),
         ("short-cuts", 1.0),
         ("plunge-cut-retract", 2.0),
         ("standstill", 1.0),
-        ("long-dwell", 2.5),
+        ("long-dwell", 1.0),
+        ("cure-dwells", 1.0),
         ("inch", 1.0),
     ];
     for machine in MACHINES {
@@ -64,6 +67,28 @@ fn hard_cases_of_real_jobs_in_one_continuous_run() {
             assert!(reshaped <= bound, "{name} on {machine}: {reshaped} um");
             assert!(unshaped >= 40.0 * reshaped, "{name} on {machine}: {unshaped} against {reshaped} um");
         }
+    }
+}
+
+/// A standstill of minutes after a section is crept into through the section's end: the last
+/// stop lands short, the tail winds the drive towards the breakaway edge as far as the
+/// standstill will not, so that the axis creeps in during it whatever its own stop error. The
+/// tail's winding costs at most a tenth of the standstill it serves.
+#[test]
+fn long_standstills_cost_little_motion_time() {
+    let p = profile("paper-test1");
+    let motion_s = |src: &str, no_reshape: bool| {
+        let options = PostOptions { no_reshape, ..Default::default() };
+        post_with(src, &p, &options, Keep::Nothing, &mut |_, _| {}).unwrap().summary.motion_s
+    };
+    // Dwells of 60 and 30 s (long-dwell), 120 and 120 s (cure-dwells): measured 7.36 -> 8.20 s
+    // and 7.36 -> 6.97 s of motion (the pinned tail of a long standstill is shorter than the
+    // plain one), against 6.06 s as planned.
+    for (name, standing_s) in [("long-dwell", 90.0), ("cure-dwells", 240.0)] {
+        let src = sample(name);
+        let (planned, reshaped) = (motion_s(&src, true), motion_s(&src, false));
+        println!("{name}: {planned:.3} s planned, {reshaped:.3} s reshaped");
+        assert!(reshaped <= planned + 1.0 + 0.1 * standing_s, "{name}: {planned} -> {reshaped} s");
     }
 }
 

@@ -238,6 +238,9 @@ pub fn post_with(
         Some(AxisDrive { model: ax.model, friction })
     });
     let mut timeline = Timeline::default();
+    // How long each axis stands after each section: an axis that stands for long creeps in
+    // through the section's end (`reshape::Options::stands_after`).
+    let standing = super::timeline::standing_after(&toolpath, profile);
     let mut dwells = Vec::new();
     // The plan of the next section is made while this one is reshaped (on the other cores).
     let mut next_plan = plan_at(0);
@@ -298,7 +301,8 @@ pub fn post_with(
                 if options.no_reshape {
                     reshape::SectionShape::default()
                 } else {
-                    reshape_command(s, &trajectory, &twins, options, &start, format.decimals)
+                    let after = standing.get(next - 1).copied().unwrap_or([0.0; AXES]);
+                    reshape_command(s, &trajectory, &twins, options, &start, format.decimals, after)
                 }
             },
             || plan_at(next),
@@ -358,6 +362,7 @@ fn reshape_command(
     options: &PostOptions,
     start: &[AxisState; AXES],
     decimals: u32,
+    stands_after: [f64; AXES],
 ) -> reshape::SectionShape {
     let moved = moved_axes(s);
     let drives: [Option<AxisDrive>; AXES] = std::array::from_fn(|a| {
@@ -371,6 +376,7 @@ fn reshape_command(
         predict: true,
         resolution_mm: emit::step_mm(&s.output, decimals),
         written: Some(quantum),
+        stands_after,
         ..reshape::Options::default()
     };
     let mut shaped = reshape::reshape_section_from(&t.points, t.period_s, &drives, options.method, &opts, start);

@@ -9,7 +9,8 @@
 
 use crate::AXES;
 use crate::geometry::{Curve, Line, Vec3};
-use crate::interp::{Event, Feed, Move};
+use crate::interp::{Event, Feed, Item, Move, Toolpath};
+use crate::machine::Profile;
 use crate::plan::{self, Limits};
 use crate::reshape::AxisDrive;
 use crate::servo::{self, AxisState};
@@ -141,6 +142,39 @@ impl Timeline {
         self.command = end;
         settle
     }
+}
+
+/// For each section of the toolpath, in order, and each axis: how long at least the axis stands
+/// still after the section, s, before it next moves (a lower bound: the dwells, and the sections
+/// that do not move it at their programmed lengths and feeds, `bounds::section_min_s`; a
+/// controller's rapid that moves it, or a state the post cannot know, ends it). At the
+/// program's end, 0: nothing follows that a creep would serve.
+pub fn standing_after(toolpath: &Toolpath, profile: &Profile) -> Vec<[f64; AXES]> {
+    let mut t = [0.0f64; AXES];
+    let mut out = Vec::new();
+    for item in toolpath.items.iter().rev() {
+        match item {
+            Item::Pass(_) => {}
+            Item::Event(Event::Dwell { s }) => t.iter_mut().for_each(|v| *v += s),
+            Item::Event(Event::Rapid { from, to, .. }) => {
+                let (from, to): ([f64; AXES], [f64; AXES]) = ((*from).into(), (*to).into());
+                for a in (0..AXES).filter(|&a| from[a] != to[a]) {
+                    t[a] = 0.0;
+                }
+            }
+            Item::Event(Event::Unknown) => t = [0.0; AXES],
+            Item::Section(s) => {
+                out.push(t);
+                let moved = super::post::moved_axes(s);
+                let d = super::bounds::section_min_s(s, profile);
+                for a in 0..AXES {
+                    t[a] = if moved[a] { 0.0 } else { t[a] + d };
+                }
+            }
+        }
+    }
+    out.reverse();
+    out
 }
 
 /// An axis standing while its command holds at `x_cmd` for `periods`: run through its drive's

@@ -85,26 +85,11 @@ pub(crate) fn into_standstills(x: &[f64], dt: f64, m: &AxisModel, resolution_mm:
         if a == 0 || b - a < min_len {
             continue;
         }
-        // The direction the axis arrives from (past any rounding-level steps before it).
-        let Some(before) = x[free_from..a].iter().rev().find(|&&v| (x[a] - v).abs() > STILL_MM) else {
-            continue;
-        };
-        let dir = sign(x[a] - before);
-        // The approach: over its last APPROACH_MM to the end point, stretched by up to CREEP_MM,
-        // monotonically in the farthest distance from the end point seen since (so a slow
-        // approach, whose last microns take many periods, never turns back, and one that
-        // passes the end point and returns to it is changed continuously). An approach shorter
-        // than that (from a standstill a few microns away) stands as planned.
-        let reach = |j: usize| (x[a] - x[j]).abs();
-        let Some(from) = (free_from..a).rev().find(|&j| reach(j) >= APPROACH_MM).map(|j| j + 1) else {
+        let Some((from, dir)) = approach(x, free_from, a) else {
             continue;
         };
         let y = out.get_or_insert_with(|| x.to_vec());
-        let mut far = 0.0f64;
-        for j in (from..a).rev() {
-            far = far.max(reach(j));
-            y[j] -= dir * CREEP_MM * (1.0 - smoothstep(far / APPROACH_MM));
-        }
+        stretch(x, y, from, a, dir);
         let n_c = ((CREEP_TIME_CONSTANTS * tau / dt).round() as usize).min(b - a);
         for (i, v) in y[a..a + n_c].iter_mut().enumerate() {
             let t = i as f64 * dt / tau;
@@ -115,6 +100,56 @@ pub(crate) fn into_standstills(x: &[f64], dt: f64, m: &AxisModel, resolution_mm:
         free_from = b + 1;
     }
     out
+}
+
+/// The approach to the standstill that starts at sample `a`, from no earlier than `free_from`:
+/// where its last [`APPROACH_MM`] begin, and the direction the axis arrives from (past any
+/// rounding-level steps before it). `None` for an approach shorter than that (from a
+/// standstill a few microns away), which stands as planned.
+fn approach(x: &[f64], free_from: usize, a: usize) -> Option<(usize, f64)> {
+    let before = x[free_from..a].iter().rev().find(|&&v| (x[a] - v).abs() > STILL_MM)?;
+    let reach = |j: usize| (x[a] - x[j]).abs();
+    let from = (free_from..a).rev().find(|&j| reach(j) >= APPROACH_MM)? + 1;
+    Some((from, sign(x[a] - before)))
+}
+
+/// The approach `x[from..a]` in `y` stretched by up to [`CREEP_MM`], monotonically in the
+/// farthest distance from the end point seen since (so a slow approach, whose last microns
+/// take many periods, never turns back, and one that passes the end point and returns to it is
+/// changed continuously).
+fn stretch(x: &[f64], y: &mut [f64], from: usize, a: usize, dir: f64) {
+    let mut far = 0.0f64;
+    for j in (from..a).rev() {
+        far = far.max((x[a] - x[j]).abs());
+        y[j] -= dir * CREEP_MM * (1.0 - smoothstep(far / APPROACH_MM));
+    }
+}
+
+/// The desired samples of an axis whose section ends with a stop it then stands at for long
+/// (between sections: through dwells and the sections that move the other axes, which the
+/// section cannot creep through): the last approach stretched as into a standstill, and the
+/// axis standing [`CREEP_MM`] short of the end point from the stop on, the last sample
+/// included. With the distance short (the end point less the new end). The tail then ends
+/// with the command at the end point and the drive at the approach's breakaway edge
+/// (`tail::settle_pinned`), so that the standstill after the section creeps in, in the model
+/// (`reshape::stand`) as in the machine: both torques pinned to the same edge whatever the
+/// stop error was. `None` where the steps written are too coarse, or there is no approach.
+pub(crate) fn short_of_end(x: &[f64], m: &AxisModel, resolution_mm: f64) -> Option<(Vec<f64>, f64)> {
+    if m.ki <= 0.0 || m.kp <= 0.0 || x.len() < 3 || resolution_mm > MAX_RESOLUTION_MM {
+        return None;
+    }
+    let end = x[x.len() - 1];
+    let a = super::kin::motion_end(x);
+    if a == 0 || a >= x.len() {
+        return None;
+    }
+    let (from, dir) = approach(x, 0, a)?;
+    let mut y = x.to_vec();
+    stretch(x, &mut y, from, a, dir);
+    for v in &mut y[a..] {
+        *v = end - dir * CREEP_MM;
+    }
+    Some((y, dir * CREEP_MM))
 }
 
 /// The quintic smoothstep on [0, 1]: 0 to 1 with zero first and second derivatives at both ends.
@@ -169,6 +204,23 @@ mod tests {
         assert!(worst < 0.05 * CREEP_MM, "the change steps by {worst} mm");
         // It arrives moving down (past the end point and back): short of it is above it.
         assert!(y[401] > p);
+    }
+
+    #[test]
+    fn the_last_stop_of_a_section_is_reached_short() {
+        // 0 -> 1 mm, stopping at the section's end.
+        let mut x: Vec<f64> = (0..=100).map(|k| smoothstep(k as f64 / 100.0)).collect();
+        x.extend(std::iter::repeat_n(1.0, 3));
+        let (y, c) = short_of_end(&x, &machine(), 1e-4).expect("an approach");
+        assert_eq!(c, CREEP_MM);
+        // Standing short from the stop on, the last sample included; the approach never past it.
+        assert!(y[100..].iter().all(|&v| (v - (1.0 - CREEP_MM)).abs() < 1e-12));
+        assert!(y.iter().all(|&v| v <= 1.0 - CREEP_MM + 1e-12));
+        assert!(y.windows(2).all(|w| w[1] >= w[0]));
+        assert_eq!(&y[..50], &x[..50]);
+        // Not where the steps written would round it away, nor without an integrator.
+        assert_eq!(short_of_end(&x, &machine(), 2.54e-3), None);
+        assert_eq!(short_of_end(&x, &AxisModel { ki: 0.0, ..machine() }, 1e-4), None);
     }
 
     #[test]

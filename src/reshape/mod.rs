@@ -107,6 +107,11 @@ pub struct Options {
     /// stands after it decides what its integrator does through the standstill that follows,
     /// and the rounding moves that by hundredths of a micron (tenths, in inches at 4 decimals).
     pub written: Option<(f64, f64)>,
+    /// How long each axis stands after the section at least, s (`post` looks ahead: through
+    /// dwells and the sections that move the other axes; 0 where it does not know). Where that
+    /// is long, the axis's last stop lands short and its tail leaves the drive wound towards
+    /// the breakaway edge, so that the standstill creeps in (`tail::pin_level`).
+    pub stands_after: [f64; AXES],
 }
 
 impl Default for Options {
@@ -122,6 +127,7 @@ impl Default for Options {
             catch_up_s: 0.05,
             resolution_mm: 0.0,
             written: None,
+            stands_after: [0.0; AXES],
         }
     }
 }
@@ -212,11 +218,13 @@ pub fn reshape_axis(x: &[f64], dt: f64, drive: &AxisDrive, method: Method) -> Ve
 /// [`reshape_axis`] with explicit options and the figures of the run.
 pub fn reshape_axis_with(x: &[f64], dt: f64, drive: &AxisDrive, method: Method, opts: &Options) -> Reshaped {
     let start = AxisState::at_rest(x.first().copied().unwrap_or(0.0));
-    reshape_axis_from(x, dt, drive, method, opts, start)
+    reshape_axis_from(x, dt, drive, method, opts, start, 0.0)
 }
 
 /// [`reshape_axis_with`] for an axis whose model stands in `start` when the section begins
-/// (SPEC.md "The whole timeline": the state everything before it left, the command at `x[0]`).
+/// (SPEC.md "The whole timeline": the state everything before it left, the command at `x[0]`)
+/// and stands `stands_s` after it at least (0 where nothing is known;
+/// [`Options::stands_after`]).
 pub fn reshape_axis_from(
     x: &[f64],
     dt: f64,
@@ -224,6 +232,7 @@ pub fn reshape_axis_from(
     method: Method,
     opts: &Options,
     start: AxisState,
+    stands_s: f64,
 ) -> Reshaped {
     let m = &drive.model;
     let f = drive.friction;
@@ -231,6 +240,21 @@ pub fn reshape_axis_from(
     // a creep (`creep.rs`).
     let crept = creep::into_standstills(x, dt, m, opts.resolution_mm);
     let x = crept.as_deref().unwrap_or(x);
+    // A long standstill after the section is crept into through the section's end (its command
+    // ends at the end point, the axis short of it: `short_of_end`), where the tail's winding
+    // that takes costs little beside the standstill (`tail::pin_level`). Not for a drive
+    // without kd, whose stop is fitted over a window with no tail of its own (`shape`).
+    let end_point = x.last().copied();
+    let short = (stands_s > 0.0 && method == Method::Exact && m.kd > 0.0)
+        .then(|| creep::short_of_end(x, m, opts.resolution_mm))
+        .flatten()
+        .and_then(|(y, c)| {
+            let u_edge = f.breakaway(c.signum()) / (m.ka * m.kt);
+            let wound = tail::pin_level(m, u_edge, c, stands_s)?;
+            Some((y, tail::Pin { c, p: end_point?, u_edge, wound }))
+        });
+    let pin = short.as_ref().map(|(_, pin)| *pin);
+    let x = short.as_ref().map_or(x, |(y, _)| y.as_slice());
     let n = x.len();
     let still = x.windows(2).all(|w| w[0] == w[1]);
     // `post` refuses the loops the method cannot invert (`invertible`).
@@ -246,9 +270,9 @@ pub fn reshape_axis_from(
     xd.resize(stop + 1, x_end);
     if method == Method::Exact && n >= TABULATE_FROM {
         let table = table_for(x, dt, m, f);
-        shape(n, x_end, &xd, stop, dt, m, &table, method, opts, start)
+        shape(n, x_end, &xd, stop, dt, m, &table, method, opts, start, pin)
     } else {
-        shape(n, x_end, &xd, stop, dt, m, f, method, opts, start)
+        shape(n, x_end, &xd, stop, dt, m, f, method, opts, start, pin)
     }
 }
 
@@ -342,6 +366,7 @@ fn shape<F: Friction + ?Sized>(
     method: Method,
     opts: &Options,
     start: AxisState,
+    pin: Option<tail::Pin>,
 ) -> Reshaped {
     // The command starts where the one before left it (the section's first point); the axis may
     // stand elsewhere (`catch_up`).
@@ -367,9 +392,20 @@ fn shape<F: Friction + ?Sized>(
     let kakt = m.ka * m.kt;
     let u_hold = opts.hold_fraction * f.breakaway(1.0).min(f.breakaway(-1.0)) / kakt;
     let max_tail = (opts.max_tail_s / dt).ceil() as usize;
-    let with_tail = |cmd: &mut Vec<f64>, end: tail::EndState| {
-        let tail = tail::settle(m, dt, end, u_hold, opts.settle_mm, max_tail);
-        cmd.extend(tail.iter().map(|e| x_end + e));
+    // `pin`: the axis stands short of the end point (`creep::short_of_end`); the tail ends with
+    // the command at the end point exactly and the drive wound towards the edge on that side.
+    let with_tail = |cmd: &mut Vec<f64>, end: tail::EndState| match pin {
+        Some(pin) => {
+            let tail = tail::settle_pinned(m, dt, end, &pin, max_tail);
+            cmd.extend(tail.iter().map(|e| x_end + e));
+            if let Some(last) = cmd.last_mut() {
+                *last = pin.p;
+            }
+        }
+        None => {
+            let tail = tail::settle(m, dt, end, u_hold, opts.settle_mm, max_tail);
+            cmd.extend(tail.iter().map(|e| x_end + e));
+        }
     };
     // The model's state at sample `stepped_to` of the command.
     let (end_state, stepped_to);
@@ -469,7 +505,8 @@ fn shape<F: Friction + ?Sized>(
         (end_state, stepped_to) = (start, 0);
     }
     if cmd.len() < n {
-        cmd.resize(n, x_end);
+        // A pinned tail ends at the end point, the axis short of it.
+        cmd.resize(n, pin.map_or(x_end, |pin| pin.p));
     }
     let tail = cmd.len() - n;
     // The exact method's iteration has run the model on its command already: its residual at
@@ -611,7 +648,7 @@ pub fn reshape_section_from(
             let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
             match (&drives[a], j < AXES) {
                 (Some(d), true) => {
-                    let r = reshape_axis_from(&x, dt, d, method, opts, start[a]);
+                    let r = reshape_axis_from(&x, dt, d, method, opts, start[a], opts.stands_after[a]);
                     (r.cmd, r.predicted_mm, 0.0, r.end)
                 }
                 (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts), start[a]),

@@ -42,16 +42,7 @@ pub(crate) fn settle(
     let mut out = Vec::new();
     let (mut e, mut ie) = (start.e, start.ie);
     while out.len() < max_samples {
-        // u at the start and at the end of the period, both linear in the next error y.
-        let a0 = m.kp * e + m.ki * ie - m.kd * e / dt;
-        let b0 = m.kd / dt;
-        let a1 = m.ki * (ie + 0.5 * dt * e) - m.kd * e / dt;
-        let b1 = m.kp + 0.5 * m.ki * dt + m.kd / dt;
-        // Without kd, u at the period's start does not depend on y.
-        let (lo0, hi0) =
-            if b0 > 0.0 { ((-u_hold - a0) / b0, (u_hold - a0) / b0) } else { (f64::NEG_INFINITY, f64::INFINITY) };
-        let lo = lo0.max((-u_hold - a1) / b1);
-        let hi = hi0.min((u_hold - a1) / b1);
+        let (lo, hi) = band(m, dt, e, ie, u_hold);
         // While the integral alone would leave the band, unwind it as fast as the band allows;
         // then take the error nearest zero.
         let y = if lo > hi {
@@ -72,6 +63,114 @@ pub(crate) fn settle(
         }
     }
     out.push(0.0);
+    out
+}
+
+/// The next error y that keeps u (eq. 2, X linear within the period, x held) within
+/// `u_hold` at both ends of the period, from the error `e` and its integral `ie`: `lo > hi`
+/// where none does.
+fn band(m: &AxisModel, dt: f64, e: f64, ie: f64, u_hold: f64) -> (f64, f64) {
+    // u at the start and at the end of the period, both linear in the next error y.
+    let a0 = m.kp * e + m.ki * ie - m.kd * e / dt;
+    let b0 = m.kd / dt;
+    let a1 = m.ki * (ie + 0.5 * dt * e) - m.kd * e / dt;
+    let b1 = m.kp + 0.5 * m.ki * dt + m.kd / dt;
+    // Without kd, u at the period's start does not depend on y.
+    let (lo0, hi0) =
+        if b0 > 0.0 { ((-u_hold - a0) / b0, (u_hold - a0) / b0) } else { (f64::NEG_INFINITY, f64::INFINITY) };
+    (lo0.max((-u_hold - a1) / b1), hi0.min((u_hold - a1) / b1))
+}
+
+/// Share of the breakaway edge a pinned tail's drive stays within ([`settle_pinned`]).
+const PIN_BAND: f64 = 0.98;
+/// The share of the winding at the stop error `c` the standstill is counted on for
+/// ([`pin_level`]): the machine's own stop error may differ from the model's by up to half of
+/// it (measured: 0.04 to 0.16 um on Test 1, against 0.6 um).
+const PIN_RATE_SHARE: f64 = 0.5;
+/// The longest share of the standstill a pinned tail may take to wind the drive ([`pin_level`]).
+const PIN_COST_SHARE: f64 = 0.1;
+/// The shortest standstill that is pinned, in slow time constants kp / ki: once at the edge,
+/// the creep's error decays with that time constant.
+const PIN_MIN_TIME_CONSTANTS: f64 = 3.0;
+
+/// The end of a section whose axis then stands for long ([`settle_pinned`]): the axis stands
+/// `c` short of the end point `p` (`creep::short_of_end`); the tail leaves the drive wound to
+/// at least `wound` (V, on c's side, [`pin_level`]) short of `u_edge`, that side's breakaway
+/// edge (V).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Pin {
+    pub c: f64,
+    pub p: f64,
+    pub u_edge: f64,
+    pub wound: f64,
+}
+
+/// How far a tail must wind the drive of an axis standing `c` short of its command for
+/// `seconds` (V, on c's side; negative: the standstill winds it from the other side), so that
+/// the standstill winds it the rest of the way to the edge `u_edge` and the axis creeps in:
+/// the standstill winds at ki c, counted at [`PIN_RATE_SHARE`] of it. `None` where the
+/// standstill is shorter than [`PIN_MIN_TIME_CONSTANTS`] or the tail's winding (at most the
+/// exponential approach to the edge, time constant kp / ki, from a drive at rest) would take
+/// longer than [`PIN_COST_SHARE`] of it: the standstill is then left as it is.
+pub(crate) fn pin_level(m: &AxisModel, u_edge: f64, c: f64, seconds: f64) -> Option<f64> {
+    if m.ki <= 0.0 || m.kp <= 0.0 || u_edge <= 0.0 || c == 0.0 {
+        return None;
+    }
+    let tau = m.kp / m.ki;
+    if seconds < PIN_MIN_TIME_CONSTANTS * tau {
+        return None;
+    }
+    let band = PIN_BAND * u_edge;
+    let level = (band - PIN_RATE_SHARE * m.ki * c.abs() * seconds).max(-band);
+    let winding_s = if level > 0.0 { tau * (band / (band - level)).ln() } else { 0.0 };
+    (winding_s <= PIN_COST_SHARE * seconds).then_some(level)
+}
+
+/// The tail of a section that ends with the axis standing short of the end point, for long
+/// ([`Pin`]): the errors e_k = X_k - x_end, the axis held, the last one `pin.c` (the command
+/// at the end point), with the drive wound at least to `pin.wound` towards the edge on c's
+/// side rather than unwound into the band. With the command held at the end point after it,
+/// the integrator then carries the drive past the edge within the standstill and the axis
+/// creeps in. Ends within `max_samples`, with `c` last.
+pub(crate) fn settle_pinned(m: &AxisModel, dt: f64, start: EndState, pin: &Pin, max_samples: usize) -> Vec<f64> {
+    let c = pin.c;
+    let dir = c.signum();
+    let u_pin = PIN_BAND * pin.u_edge;
+    let mut out = Vec::new();
+    let (mut e, mut ie) = (start.e, start.ie);
+    while out.len() < max_samples {
+        let (lo, hi) = band(m, dt, e, ie, u_pin);
+        if lo > hi {
+            let y = 0.5 * (lo + hi);
+            ie += 0.5 * dt * (e + y);
+            e = y;
+            out.push(e);
+            continue;
+        }
+        // Wound: the drive at the level asked on c's side; it ends at the end point once e = c
+        // holds within the band, and goes there as fast as the band allows. Where holding
+        // e = c would pass the band (the landing's integral wound near the edge), the
+        // integral is unwound first.
+        let u_held = dir * (m.kp * c + m.ki * ie);
+        let fits = lo <= c && c <= hi;
+        let y = if u_held < pin.wound {
+            if dir > 0.0 { hi } else { lo }
+        } else if fits {
+            c
+        } else if u_held > u_pin {
+            if dir > 0.0 { lo } else { hi }
+        } else {
+            c.clamp(lo, hi)
+        };
+        let wound = u_held >= pin.wound;
+        ie += 0.5 * dt * (e + y);
+        e = y;
+        out.push(e);
+        if wound && fits {
+            return out;
+        }
+    }
+    out.push(c);
     out
 }
 
@@ -121,23 +220,82 @@ mod tests {
         AxisModel { ka: 5.0, kt: 2.0, rg: 0.005, J: 0.003, B: 0.006, kp: 1000.0, ki: 1000.0, kd: 10.0 }
     }
 
+    /// Checks that u at both ends of every period of `tail` stays within `u_band` (the axis
+    /// held); returns the integral the tail leaves.
+    fn held_within(m: &AxisModel, dt: f64, start: EndState, tail: &[f64], u_band: f64) -> f64 {
+        let (mut e, mut ie) = (start.e, start.ie);
+        for &y in tail {
+            let s = (y - e) / dt;
+            let u0 = m.kp * e + m.ki * ie + m.kd * s;
+            ie += 0.5 * dt * (e + y);
+            let u1 = m.kp * y + m.ki * ie + m.kd * s;
+            assert!(u0.abs() <= u_band * (1.0 + 1e-9) && u1.abs() <= u_band * (1.0 + 1e-9), "{u0} {u1}");
+            e = y;
+        }
+        ie
+    }
+
     /// u of every period of a tail stays within the band and the tail ends at zero.
     fn check(start: EndState, u_hold: f64) -> usize {
         let m = model();
         let dt = 1e-3;
         let tail = settle(&m, dt, start, u_hold, 1e-4, 100_000);
-        let (mut e, mut ie) = (start.e, start.ie);
-        for &y in &tail {
-            let s = (y - e) / dt;
-            let u0 = m.kp * e + m.ki * ie + m.kd * s;
-            ie += 0.5 * dt * (e + y);
-            let u1 = m.kp * y + m.ki * ie + m.kd * s;
-            assert!(u0.abs() <= u_hold * (1.0 + 1e-9) && u1.abs() <= u_hold * (1.0 + 1e-9), "{u0} {u1}");
-            e = y;
-        }
+        let ie = held_within(&m, dt, start, &tail, u_hold);
         assert_eq!(tail.last().copied(), Some(0.0));
         assert!((m.ki * ie).abs() <= u_hold);
         tail.len()
+    }
+
+    #[test]
+    fn a_pinned_tail_ends_at_the_end_point_with_the_drive_wound_as_asked() {
+        let (m, dt) = (model(), 1e-3);
+        // The axis stands 0.6 um short (below the end point: c > 0), the drive well inside the
+        // band; the edge at 60 V.
+        for (start, c) in [(EndState { e: 2e-3, ie: -0.01 }, 6e-4), (EndState { e: -1e-3, ie: 0.02 }, -6e-4)] {
+            let wound = pin_level(&m, 60.0, c, 30.0).expect("30 s are pinned");
+            let pin = Pin { c, p: 0.0, u_edge: 60.0, wound };
+            let tail = settle_pinned(&m, dt, start, &pin, 100_000);
+            assert_eq!(tail.last().copied(), Some(c));
+            assert!(tail.len() < 100_000);
+            // Held throughout: within the pinned band, short of the edge.
+            let ie = held_within(&m, dt, start, &tail, PIN_BAND * 60.0);
+            // Wound as far as asked on c's side.
+            let u = m.kp * c + m.ki * ie;
+            assert!(c.signum() * u >= wound * (1.0 - 1e-9), "{u}");
+        }
+    }
+
+    #[test]
+    fn a_landing_wound_past_the_band_is_pinned_at_once() {
+        // A landing from 58 mm/s (plotter_owl.gcode on Test 1): the command 0.1 mm behind the
+        // axis, the integral at 34 V on c's side. Past the level asked already, the tail only
+        // brings the command to the end point (it ran to its 10 s bound once).
+        let (m, dt) = (model(), 1e-3);
+        let start = EndState { e: -0.106, ie: 0.034 };
+        let pin = Pin { c: 6e-4, p: 0.0, u_edge: 60.0, wound: pin_level(&m, 60.0, 6e-4, 150.0).unwrap() };
+        let tail = settle_pinned(&m, dt, start, &pin, 10_000);
+        assert!(tail.len() < 50, "{}", tail.len());
+        assert_eq!(tail.last().copied(), Some(6e-4));
+    }
+
+    #[test]
+    fn a_standstill_winds_what_its_length_allows() {
+        // Test 1's drive: kp / ki = 1 s, the edge at 60 V, standing 0.6 um short.
+        let m = model();
+        let (c, edge) = (6e-4, 60.0);
+        let band = PIN_BAND * edge;
+        // Two minutes and a half wind 45 V at half the rate: the tail winds the rest.
+        let level = pin_level(&m, edge, c, 150.0).unwrap();
+        assert!((level - (band - 45.0)).abs() < 1e-9, "{level}");
+        // Half a minute: 49.8 V to wind in the tail, 1.9 s of it, under a tenth of the standstill.
+        assert!(pin_level(&m, edge, -c, 30.0).is_some_and(|l| (l - (band - 9.0)).abs() < 1e-9));
+        // Twenty seconds: 2.3 s of winding, over a tenth; under three time constants: never.
+        assert_eq!(pin_level(&m, edge, c, 20.0), None);
+        assert_eq!(pin_level(&m, edge, c, 2.9), None);
+        // Very long: the standstill winds the drive from the other edge's side of the band.
+        assert_eq!(pin_level(&m, edge, c, 1e4), Some(-band));
+        // Without an integrator nothing drifts.
+        assert_eq!(pin_level(&AxisModel { ki: 0.0, ..m }, edge, c, 150.0), None);
     }
 
     #[test]
