@@ -73,7 +73,8 @@ fn hard_cases_of_real_jobs_in_one_continuous_run() {
 /// A standstill of minutes after a section is crept into through the section's end: the last
 /// stop lands short, the tail winds the drive towards the breakaway edge as far as the
 /// standstill will not, so that the axis creeps in during it whatever its own stop error. The
-/// tail's winding costs at most a tenth of the standstill it serves.
+/// tail's winding is allowed 30% of the standstill from a drive at rest; the landings leave
+/// it wound towards their approach and cost far less (held here to 5%).
 #[test]
 fn long_standstills_cost_little_motion_time() {
     let p = profile("paper-test1");
@@ -88,7 +89,7 @@ fn long_standstills_cost_little_motion_time() {
         let src = sample(name);
         let (planned, reshaped) = (motion_s(&src, true), motion_s(&src, false));
         println!("{name}: {planned:.3} s planned, {reshaped:.3} s reshaped");
-        assert!(reshaped <= planned + 1.0 + 0.1 * standing_s, "{name}: {planned} -> {reshaped} s");
+        assert!(reshaped <= planned + 1.0 + 0.05 * standing_s, "{name}: {planned} -> {reshaped} s");
     }
 }
 

@@ -87,8 +87,11 @@ const PIN_BAND: f64 = 0.98;
 /// ([`pin_level`]): the machine's own stop error may differ from the model's by up to half of
 /// it (measured: 0.04 to 0.16 um on Test 1, against 0.6 um).
 const PIN_RATE_SHARE: f64 = 0.5;
-/// The longest share of the standstill a pinned tail may take to wind the drive ([`pin_level`]).
-const PIN_COST_SHARE: f64 = 0.1;
+/// The longest share of the standstill a pinned tail may take to wind the drive from rest
+/// ([`pin_level`]). A landing mostly leaves the drive wound towards its approach already, and
+/// the tails take less: g17-g98-g81.ngc's standstills of 12.7 s through the Z sections of each
+/// hole, estimated at 2.8 s of winding each, cost 4.1 s over its 131 s of motion.
+const PIN_COST_SHARE: f64 = 0.3;
 /// The shortest standstill that is pinned, in slow time constants kp / ki: once at the edge,
 /// the creep's error decays with that time constant.
 const PIN_MIN_TIME_CONSTANTS: f64 = 3.0;
@@ -287,10 +290,12 @@ mod tests {
         // Two minutes and a half wind 45 V at half the rate: the tail winds the rest.
         let level = pin_level(&m, edge, c, 150.0).unwrap();
         assert!((level - (band - 45.0)).abs() < 1e-9, "{level}");
-        // Half a minute: 49.8 V to wind in the tail, 1.9 s of it, under a tenth of the standstill.
+        // Half a minute: 49.8 V to wind in the tail, 1.9 s of it from rest.
         assert!(pin_level(&m, edge, -c, 30.0).is_some_and(|l| (l - (band - 9.0)).abs() < 1e-9));
-        // Twenty seconds: 2.3 s of winding, over a tenth; under three time constants: never.
-        assert_eq!(pin_level(&m, edge, c, 20.0), None);
+        // 12.7 s: 2.8 s of winding from rest, under 30% of the standstill; 8 s: 3.2 s, over it;
+        // under three time constants: never.
+        assert!(pin_level(&m, edge, c, 12.7).is_some());
+        assert_eq!(pin_level(&m, edge, c, 8.0), None);
         assert_eq!(pin_level(&m, edge, c, 2.9), None);
         // Very long: the standstill winds the drive from the other edge's side of the band.
         assert_eq!(pin_level(&m, edge, c, 1e4), Some(-band));
