@@ -239,8 +239,8 @@ pub fn post_with(
     });
     let mut timeline = Timeline::default();
     // How long each axis stands after each section: an axis that stands for long creeps in
-    // through the section's end (`reshape::Options::stands_after`).
-    let standing = super::timeline::standing_after(&toolpath, profile);
+    // through the section's end (`reshape::Options::stands_after`); only the reshaper asks.
+    let standing = if options.no_reshape { Vec::new() } else { super::timeline::standing_after(&toolpath, profile) };
     let mut dwells = Vec::new();
     // The plan of the next section is made while this one is reshaped (on the other cores).
     let mut next_plan = plan_at(0);

@@ -130,10 +130,10 @@ fn stretch(x: &[f64], y: &mut [f64], from: usize, a: usize, dir: f64) {
 /// section cannot creep through): the last approach stretched as into a standstill, and the
 /// axis standing [`CREEP_MM`] short of the end point from the stop on, the last sample
 /// included. With the distance short (the end point less the new end). The tail then ends
-/// with the command at the end point and the drive at the approach's breakaway edge
-/// (`tail::settle_pinned`), so that the standstill after the section creeps in, in the model
-/// (`reshape::stand`) as in the machine: both torques pinned to the same edge whatever the
-/// stop error was. `None` where the steps written are too coarse, or there is no approach.
+/// with the command at the end point and the drive wound towards the approach's breakaway
+/// edge as far as the standstill will not wind it (`tail::settle_pinned`, `tail::pin_level`),
+/// so that the axis creeps in during the standstill, in the model (`reshape::stand`) as in the
+/// machine: both torques pinned to the same edge whatever the stop error was. `None` where the steps written are too coarse, or there is no approach.
 pub(crate) fn short_of_end(x: &[f64], m: &AxisModel, resolution_mm: f64) -> Option<(Vec<f64>, f64)> {
     if m.ki <= 0.0 || m.kp <= 0.0 || x.len() < 3 || resolution_mm > MAX_RESOLUTION_MM {
         return None;

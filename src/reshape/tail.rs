@@ -143,20 +143,16 @@ pub(crate) fn settle_pinned(m: &AxisModel, dt: f64, start: EndState, pin: &Pin, 
     let (mut e, mut ie) = (start.e, start.ie);
     while out.len() < max_samples {
         let (lo, hi) = band(m, dt, e, ie, u_pin);
-        if lo > hi {
-            let y = 0.5 * (lo + hi);
-            ie += 0.5 * dt * (e + y);
-            e = y;
-            out.push(e);
-            continue;
-        }
-        // Wound: the drive at the level asked on c's side; it ends at the end point once e = c
-        // holds within the band, and goes there as fast as the band allows. Where holding
-        // e = c would pass the band (the landing's integral wound near the edge), the
-        // integral is unwound first.
+        // While the integral alone would leave the band, unwind it as fast as the band allows.
+        // Then wind the drive to the level asked on c's side; it ends at the end point once
+        // e = c holds within the band, and goes there as fast as the band allows. Where holding
+        // e = c would pass the band (the landing's integral wound near the edge), the integral
+        // is unwound first.
         let u_held = dir * (m.kp * c + m.ki * ie);
         let fits = lo <= c && c <= hi;
-        let y = if u_held < pin.wound {
+        let y = if lo > hi {
+            0.5 * (lo + hi)
+        } else if u_held < pin.wound {
             if dir > 0.0 { hi } else { lo }
         } else if fits {
             c
@@ -165,11 +161,10 @@ pub(crate) fn settle_pinned(m: &AxisModel, dt: f64, start: EndState, pin: &Pin, 
         } else {
             c.clamp(lo, hi)
         };
-        let wound = u_held >= pin.wound;
         ie += 0.5 * dt * (e + y);
         e = y;
         out.push(e);
-        if wound && fits {
+        if fits && u_held >= pin.wound {
             return out;
         }
     }
