@@ -210,9 +210,10 @@ fn drives_without_kd_or_without_ki_are_reshaped() {
 fn the_report_runs_the_same_continuous_twin_as_simulate() {
     // post --report's figures (the command as computed) against simulate --reshape (the
     // command as written, 4 decimals): the same continuous run through rapids and dwells,
-    // the error counted over the cuts. Measured: short-cuts z 0.515 against 0.521 um.
+    // the error counted over the cuts, in one frame through offset changes (offset-change).
+    // Measured: short-cuts z 0.515 against 0.521 um.
     let p = profile("paper-test1");
-    for name in ["short-cuts", "dwell-between", "plunge-cut-retract"] {
+    for name in ["short-cuts", "dwell-between", "plunge-cut-retract", "offset-change"] {
         let src = sample(name);
         let out = post_with(&src, &p, &PostOptions::default(), Keep::Report, &mut |_, _| {}).unwrap();
         let report = out.report(&p);

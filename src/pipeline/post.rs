@@ -242,6 +242,8 @@ pub fn post_with(
     // through the section's end (`reshape::Options::stands_after`); only the reshaper asks.
     let standing = if options.no_reshape { Vec::new() } else { super::timeline::standing_after(&toolpath, profile) };
     let mut dwells = Vec::new();
+    // The report's twin runs in one frame through offset changes, as `simulate`'s does.
+    let mut frame = super::timeline::Frame::default();
     // The plan of the next section is made while this one is reshaped (on the other cores).
     let mut next_plan = plan_at(0);
     let mut next = 1;
@@ -262,7 +264,11 @@ pub fn post_with(
                 // The controller's rapid moves the axes on its own: their standstills start again.
                 safety.stand(if let Event::Dwell { s } = event { Some(*s) } else { None });
                 // The report's twin runs on through the event, as `simulate`'s does.
+                let renamed = frame.event(event);
                 if let Some(b) = &mut builder {
+                    if let Some(at) = renamed {
+                        b.rename(at);
+                    }
                     match *event {
                         Event::Dwell { s } => b.between(None, (s / limits.period_s).round() as usize),
                         Event::Rapid { to, .. } => b.between(Some([to.x, to.y, to.z]), periods),
@@ -315,6 +321,7 @@ pub fn post_with(
             timeline.after_section(last.map(|x| emit::round_written(x, q)), end);
         }
         (next_plan, next) = (following, next + 1);
+        frame.section();
         progress(done + 0.85 * planned, total);
         let move_lines = if keep == Keep::Nothing { Vec::new() } else { s.moves.iter().map(|m| m.line).collect() };
         let cut = !s.moves.iter().all(|m| m.feed == Feed::Rapid);

@@ -25,7 +25,7 @@ use rayon::prelude::*;
 
 use super::Progress;
 use super::post::{Keep, PostOptions};
-use super::timeline::rapid_samples;
+use super::timeline::{Frame, rapid_samples};
 
 use crate::AXIS_KEYS as NAMES;
 
@@ -103,14 +103,31 @@ struct Run {
     desired: Vec<[f64; AXES]>,
     cut: Vec<bool>,
     line: Vec<u32>,
+    /// The machine point of the program's origin in force (the offset changes the program
+    /// made since its start): `cmd` and `desired` are in one frame throughout.
+    shift: [f64; AXES],
 }
 
 impl Run {
+    /// A sample, `cmd` and `desired` in the program's coordinates in force.
     fn push(&mut self, cmd: [f64; AXES], desired: [f64; AXES], cut: bool, line: u32) {
+        let (cmd, desired) = (self.machine(cmd), self.machine(desired));
         self.cmd.push(cmd);
         self.desired.push(desired);
         self.cut.push(cut);
         self.line.push(line);
+    }
+
+    fn machine(&self, p: [f64; AXES]) -> [f64; AXES] {
+        std::array::from_fn(|a| p[a] + self.shift[a])
+    }
+
+    /// The program names the point where the command stands `at` from now on (its offsets
+    /// changed: the machine did not move).
+    fn rename(&mut self, at: [f64; AXES]) {
+        if let Some(last) = self.cmd.last() {
+            self.shift = std::array::from_fn(|a| last[a] - at[a]);
+        }
     }
 
     fn last(&self) -> Option<[f64; AXES]> {
@@ -122,7 +139,10 @@ impl Run {
         let Some(p) = self.last() else { return };
         let line = self.line.last().copied().unwrap_or(0);
         for _ in 0..periods {
-            self.push(p, p, false, line);
+            self.cmd.push(p);
+            self.desired.push(p);
+            self.cut.push(false);
+            self.line.push(line);
         }
     }
 
@@ -130,13 +150,17 @@ impl Run {
     /// command stands.
     fn rapid(&mut self, to: [f64; AXES], limits: &Limits) {
         let Some(from) = self.last() else { return };
+        let to = self.machine(to);
         if from == to {
             return;
         }
         let line = self.line.last().copied().unwrap_or(0);
         if let Ok(points) = rapid_samples(Vec3::from(from), Vec3::from(to), limits) {
             for p in points.into_iter().skip(1) {
-                self.push(p, p, false, line);
+                self.cmd.push(p);
+                self.desired.push(p);
+                self.cut.push(false);
+                self.line.push(line);
             }
         }
     }
@@ -177,12 +201,18 @@ pub fn simulate(
     let mut moved = [false; AXES];
     let mut errors = Vec::new();
     let mut reported = [false; AXES];
+    let mut frame = Frame::default();
     for item in &toolpath.items {
         match item {
             Item::Pass(_) => {}
             Item::Event(Event::Dwell { s }) => run.hold((s / dt).round() as usize),
-            Item::Event(Event::Unknown) => {}
-            Item::Event(Event::Rapid { to, .. }) => {
+            Item::Event(e @ Event::Unknown) => {
+                frame.event(e);
+            }
+            Item::Event(e @ Event::Rapid { to, .. }) => {
+                if let Some(at) = frame.event(e) {
+                    run.rename(at);
+                }
                 run.rapid([to.x, to.y, to.z], &limits);
                 run.hold((dwells.next().copied().unwrap_or(0.0) / dt).round() as usize);
             }
@@ -199,6 +229,7 @@ pub fn simulate(
                     run.push(cmd[0], traj.points[0], false, section.moves[0].line);
                 }
                 run.rapid(cmd[0], &limits);
+                frame.section();
                 let cut = !section.moves.iter().all(|m| m.feed == Feed::Rapid);
                 let end = traj.points[traj.points.len() - 1];
                 for (k, c) in cmd.iter().enumerate().skip(1) {

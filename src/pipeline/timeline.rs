@@ -42,6 +42,41 @@ impl Default for Timeline {
     }
 }
 
+/// Whether a twin that runs the whole program in one frame must name its position anew at a
+/// rapid: the rapid's start is not where the twin's command stands after an offset change (the
+/// machine did not move). A rapid the post may not start from while the state is carried (no
+/// pause, tool change, G28/G30 or G53 move since the last section) is such a change; after those
+/// the start differs because the machine moved as the post did not follow, and the twin runs
+/// the controller's rapid from where it stands.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Frame {
+    carried: bool,
+}
+
+impl Frame {
+    /// At an event between sections: where the program names the twin's position from now
+    /// on, if it names it anew.
+    pub fn event(&mut self, event: &Event) -> Option<[f64; AXES]> {
+        match *event {
+            Event::Unknown => {
+                self.carried = false;
+                None
+            }
+            Event::Rapid { from, known, .. } => {
+                let renamed = (!known && self.carried).then(|| from.into());
+                self.carried |= known;
+                renamed
+            }
+            Event::Dwell { .. } => None,
+        }
+    }
+
+    /// After a section.
+    pub fn section(&mut self) {
+        self.carried = true;
+    }
+}
+
 /// The planned samples of the controller's G0 from `from` to `to`: a straight line rest to
 /// rest at the axes' limits (SPEC.md), the same plan as a dense rapid's.
 pub fn rapid_samples(from: Vec3, to: Vec3, limits: &Limits) -> Result<Vec<[f64; AXES]>, crate::diag::Diagnostic> {
@@ -91,16 +126,37 @@ impl Timeline {
                 None
             }
             Event::Rapid { from, to, known } => {
-                // From an unknown start nothing is predicted: a stop, then rest at its end.
+                // A rapid whose start the post may not assume (it stays the controller's) still
+                // follows the state carried here where there is one: after an offset change
+                // the machine stands where it stood, its position named anew, and the rapid
+                // runs as the program's offsets say (SPEC.md: the state is given up only at
+                // the program's start, pauses and tool changes). With nothing carried (the
+                // first positioning move, after a pause) nothing is predicted: a stop, then
+                // rest at its end.
+                let carried = self.state.iter().any(Option::is_some);
                 let points = match rapid_samples(from, to, limits) {
-                    Ok(points) if known => points,
+                    Ok(points) if known || carried => points,
                     _ => {
                         *self = Timeline::default();
                         return Some(0);
                     }
                 };
+                if !known {
+                    self.rename(from.into());
+                }
                 Some(self.run_rapid(&points, twins, limits.period_s))
             }
+        }
+    }
+
+    /// The same machine point named `at` (an offset change between): the command and the
+    /// states move with it, the drives' velocity and integral stay.
+    fn rename(&mut self, at: [f64; AXES]) {
+        for ((state, command), at) in self.state.iter_mut().zip(&mut self.command).zip(at) {
+            if let Some(s) = state {
+                s.x += at - *command;
+            }
+            *command = at;
         }
     }
 
@@ -183,5 +239,76 @@ pub fn stand(twin: Option<&AxisDrive>, s: AxisState, x_cmd: f64, periods: usize,
     match twin {
         Some(t) => crate::reshape::stand(t, s, x_cmd, periods, dt),
         None => crate::reshape::hold(s, x_cmd, periods as f64 * dt),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::servo::{AxisModel, Stribeck};
+
+    const PLANT: Stribeck = Stribeck { fc: 500.0, fs: 100.0, fv: 0.05, ws: 1000.0 };
+
+    fn limits() -> Limits {
+        Limits {
+            period_s: 1e-3,
+            feed_max_mm_s: 150.0,
+            chord_error_mm: 1e-3,
+            corner_tolerance_mm: 0.0,
+            vel_max_mm_s: [150.0; AXES],
+            acc_max_mm_s2: [3000.0; AXES],
+            jerk_max_mm_s3: [None; AXES],
+        }
+    }
+
+    fn twins() -> [Option<AxisDrive<'static>>; AXES] {
+        let model = AxisModel { ka: 5.0, kt: 2.0, rg: 0.005, J: 0.003, B: 0.006, kp: 1000.0, ki: 1000.0, kd: 10.0 };
+        std::array::from_fn(|_| Some(AxisDrive { model, friction: &PLANT }))
+    }
+
+    /// A timeline after a section that ended at `end`, each drive holding some torque there.
+    fn after_section(end: [f64; AXES]) -> Timeline {
+        let mut t = Timeline::default();
+        t.after_section(end, end.map(|x| AxisState { x: x - 2e-4, v: 0.0, ie: 0.03 }));
+        t
+    }
+
+    #[test]
+    fn an_offset_change_keeps_the_drives_state_through_the_controllers_rapid() {
+        // The section ended at X10 in G54; G55 names that point X-30 (its origin 40 mm on),
+        // and the controller's G0 goes on to X0 of G55: 30 mm, as from X10 to X40 in G54.
+        let (twins, limits) = (twins(), limits());
+        let mut renamed = after_section([10.0, 0.0, 2.0]);
+        let rapid = Event::Rapid { from: Vec3::new(-30.0, 0.0, 2.0), to: Vec3::new(0.0, 0.0, 2.0), known: false };
+        let settle = renamed.event(&rapid, &twins, &limits);
+        let mut same = after_section([10.0, 0.0, 2.0]);
+        let known = Event::Rapid { from: Vec3::new(10.0, 0.0, 2.0), to: Vec3::new(40.0, 0.0, 2.0), known: true };
+        assert_eq!(settle, same.event(&known, &twins, &limits));
+        assert!(settle.is_some_and(|n| n > 0), "{settle:?}");
+        for a in 0..AXES {
+            let (r, s) = (renamed.state[a].unwrap(), same.state[a].unwrap());
+            let shift = if a == 0 { 40.0 } else { 0.0 };
+            // The same run but for the rounding of positions 40 mm apart.
+            let close = (r.x + shift - s.x).abs() < 1e-9 && (r.v - s.v).abs() < 1e-9 && (r.ie - s.ie).abs() < 1e-9;
+            assert!(close, "{r:?} {s:?}");
+            assert_eq!(renamed.command[a] + shift, same.command[a]);
+        }
+        // Y and Z did not move and stand as the section left them, their torque held.
+        assert_eq!(renamed.state[1].unwrap().x, -2e-4);
+        assert!(renamed.state[1].unwrap().ie >= 0.03);
+    }
+
+    #[test]
+    fn a_rapid_from_where_nothing_is_carried_predicts_nothing() {
+        // The program's first positioning move, or the first after a pause or a tool change.
+        let (twins, limits) = (twins(), limits());
+        let mut t = Timeline::default();
+        let rapid = Event::Rapid { from: Vec3::new(0.0, 0.0, 0.0), to: Vec3::new(5.0, 5.0, 2.0), known: false };
+        assert_eq!(t.event(&rapid, &twins, &limits), Some(0));
+        assert!(t.state.iter().all(Option::is_none));
+        let mut t = after_section([1.0, 1.0, 1.0]);
+        t.event(&Event::Unknown, &twins, &limits);
+        assert_eq!(t.event(&rapid, &twins, &limits), Some(0));
+        assert!(t.state.iter().all(Option::is_none));
     }
 }

@@ -230,6 +230,18 @@ impl<'p> Builder<'p> {
         }
     }
 
+    /// The program names the twins' position `at` from now on (an offset change,
+    /// `timeline::Frame`): each twin's position and command move with it, in one frame.
+    pub fn rename(&mut self, at: [f64; AXES]) {
+        for (a, twin) in self.twin.iter_mut().enumerate() {
+            for (state, last) in twin.iter_mut().flatten() {
+                let d = at[a] - *last;
+                state.x += d;
+                *last = at[a];
+            }
+        }
+    }
+
     /// The controller's rapid of twin `kind` (0 unshaped, 1 reshaped) from the commands it was
     /// last given to `to` (axes it has not run yet are there already).
     fn rapid(&self, kind: usize, to: [f64; AXES]) -> Vec<[f64; AXES]> {
