@@ -228,3 +228,19 @@ fn the_report_runs_the_same_continuous_twin_as_simulate() {
         }
     }
 }
+
+#[test]
+fn a_chain_of_standstills_on_a_slow_loop_stays_pinned() {
+    // g17-g98-g81.ngc: X and Y stand 12.7 s through the Z sections of each hole, and a stop
+    // difference between the model and the machine grows from hole to hole unless each
+    // standstill is crept into (README "Standstills between sections"). On the slow loop
+    // (kp / ki = 2 s) the tail's winding from a drive at rest was estimated at 7.5 s, over
+    // the 30% of the standstill it was once held to: left unpinned, 80.9 um; now 0.75 um for
+    // 150.7 -> 163.1 s of motion.
+    let Some(dir) = corpus::corpus() else { return };
+    let src = std::fs::read_to_string(dir.join("linuxcnc/tests/interp/g81/g17/g98/g17-g98-g81.ngc")).unwrap();
+    let p = profile("slow-loop");
+    let reshaped = worst_um(&src, &p, true, Rapids::Dense);
+    println!("g17-g98-g81 on slow-loop: {reshaped:.3} um");
+    assert!(reshaped <= 1.0, "{reshaped} um");
+}

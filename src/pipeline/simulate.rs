@@ -111,7 +111,11 @@ struct Run {
 impl Run {
     /// A sample, `cmd` and `desired` in the program's coordinates in force.
     fn push(&mut self, cmd: [f64; AXES], desired: [f64; AXES], cut: bool, line: u32) {
-        let (cmd, desired) = (self.machine(cmd), self.machine(desired));
+        self.push_in_frame(self.machine(cmd), self.machine(desired), cut, line);
+    }
+
+    /// A sample in the run's own frame.
+    fn push_in_frame(&mut self, cmd: [f64; AXES], desired: [f64; AXES], cut: bool, line: u32) {
         self.cmd.push(cmd);
         self.desired.push(desired);
         self.cut.push(cut);
@@ -139,10 +143,7 @@ impl Run {
         let Some(p) = self.last() else { return };
         let line = self.line.last().copied().unwrap_or(0);
         for _ in 0..periods {
-            self.cmd.push(p);
-            self.desired.push(p);
-            self.cut.push(false);
-            self.line.push(line);
+            self.push_in_frame(p, p, false, line);
         }
     }
 
@@ -157,10 +158,7 @@ impl Run {
         let line = self.line.last().copied().unwrap_or(0);
         if let Ok(points) = rapid_samples(Vec3::from(from), Vec3::from(to), limits) {
             for p in points.into_iter().skip(1) {
-                self.cmd.push(p);
-                self.desired.push(p);
-                self.cut.push(false);
-                self.line.push(line);
+                self.push_in_frame(p, p, false, line);
             }
         }
     }

@@ -241,8 +241,8 @@ pub fn reshape_axis_from(
     let crept = creep::into_standstills(x, dt, m, opts.resolution_mm);
     let x = crept.as_deref().unwrap_or(x);
     // A long standstill after the section is crept into through the section's end (its command
-    // ends at the end point, the axis short of it: `short_of_end`), where the tail's winding
-    // that takes costs little beside the standstill (`tail::pin_level`). Not for a drive
+    // ends at the end point, the axis short of it: `short_of_end`), the tail winding the drive
+    // within a share of the standstill (`tail::Pin`). Not for a drive
     // without kd, whose stop is fitted over a window with no tail of its own (`shape`).
     let end_point = x.last().copied();
     let short = (stands_s > 0.0 && method == Method::Exact && m.kd > 0.0)
@@ -250,8 +250,7 @@ pub fn reshape_axis_from(
         .flatten()
         .and_then(|(y, c)| {
             let u_edge = f.breakaway(c.signum()) / (m.ka * m.kt);
-            let wound = tail::pin_level(m, u_edge, c, stands_s)?;
-            Some((y, tail::Pin { c, p: end_point?, u_edge, wound }))
+            Some((y, tail::Pin::new(m, u_edge, c, end_point?, stands_s)?))
         });
     let pin = short.as_ref().map(|(_, pin)| *pin);
     let x = short.as_ref().map_or(x, |(y, _)| y.as_slice());

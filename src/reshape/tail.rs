@@ -87,11 +87,14 @@ const PIN_BAND: f64 = 0.98;
 /// ([`pin_level`]): the machine's own stop error may differ from the model's by up to half of
 /// it (measured: 0.04 to 0.16 um on Test 1, against 0.6 um).
 const PIN_RATE_SHARE: f64 = 0.5;
-/// The longest share of the standstill a pinned tail may take to wind the drive from rest
-/// ([`pin_level`]). A landing mostly leaves the drive wound towards its approach already, and
-/// the tails take less: g17-g98-g81.ngc's standstills of 12.7 s through the Z sections of each
-/// hole, estimated at 2.8 s of winding each, cost 4.1 s over its 131 s of motion.
-const PIN_COST_SHARE: f64 = 0.3;
+/// The longest share of the standstill a pinned tail may take to wind the drive
+/// ([`Pin::most_s`]), a bound on the tail as it runs: where it has not wound the drive as far as
+/// asked by then, it goes to the end point all the same and the standstill winds the rest at
+/// its full rate. A landing mostly leaves the drive wound towards its approach already (a creep
+/// ends with the drive at the friction of a crawl, near the edge), and the tails mostly take far
+/// less: g17-g98-g81.ngc's standstills of 12.7 s through the Z sections of each hole cost 1.7 s
+/// in all over its 135 s of motion on Test 1.
+const PIN_COST_SHARE: f64 = 0.5;
 /// The shortest standstill that is pinned, in slow time constants kp / ki: once at the edge,
 /// the creep's error decays with that time constant.
 const PIN_MIN_TIME_CONSTANTS: f64 = 3.0;
@@ -99,22 +102,35 @@ const PIN_MIN_TIME_CONSTANTS: f64 = 3.0;
 /// The end of a section whose axis then stands for long ([`settle_pinned`]): the axis stands
 /// `c` short of the end point `p` (`creep::short_of_end`); the tail leaves the drive wound to
 /// at least `wound` (V, on c's side, [`pin_level`]) short of `u_edge`, that side's breakaway
-/// edge (V).
+/// edge (V), within `most_s` of winding.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Pin {
     pub c: f64,
     pub p: f64,
     pub u_edge: f64,
     pub wound: f64,
+    pub most_s: f64,
+}
+
+impl Pin {
+    /// The pin of an axis standing `c` short of the end point `p` for `seconds` after it, the
+    /// edge on c's side at `u_edge`; `None` where the standstill is not pinned ([`pin_level`]).
+    pub(crate) fn new(m: &AxisModel, u_edge: f64, c: f64, p: f64, seconds: f64) -> Option<Pin> {
+        let wound = pin_level(m, u_edge, c, seconds)?;
+        Some(Pin { c, p, u_edge, wound, most_s: PIN_COST_SHARE * seconds })
+    }
 }
 
 /// How far a tail must wind the drive of an axis standing `c` short of its command for
 /// `seconds` (V, on c's side; negative: the standstill winds it from the other side), so that
 /// the standstill winds it the rest of the way to the edge `u_edge` and the axis creeps in:
 /// the standstill winds at ki c, counted at [`PIN_RATE_SHARE`] of it. `None` where the
-/// standstill is shorter than [`PIN_MIN_TIME_CONSTANTS`] or the tail's winding (at most the
-/// exponential approach to the edge, time constant kp / ki, from a drive at rest) would take
-/// longer than [`PIN_COST_SHARE`] of it: the standstill is then left as it is.
+/// standstill is shorter than [`PIN_MIN_TIME_CONSTANTS`], or shorter than the winding would
+/// take from a drive at rest (the exponential approach to the edge, time constant kp / ki):
+/// the standstill is then left as it is. From rest is the worst case, up to ten times what a
+/// landing leaves to the tail; the tail itself is bounded by [`Pin::most_s`]. (Held to 30% of
+/// the standstill, that estimate left g17-g98-g81.ngc's 12.7 s standstills unpinned on a drive
+/// of kp / ki = 2 s, estimated at 7.5 s: 81 um; pinned, 0.75 um for 12 s more of its 151 s.)
 pub(crate) fn pin_level(m: &AxisModel, u_edge: f64, c: f64, seconds: f64) -> Option<f64> {
     if m.ki <= 0.0 || m.kp <= 0.0 || u_edge <= 0.0 || c == 0.0 {
         return None;
@@ -125,8 +141,8 @@ pub(crate) fn pin_level(m: &AxisModel, u_edge: f64, c: f64, seconds: f64) -> Opt
     }
     let band = PIN_BAND * u_edge;
     let level = (band - PIN_RATE_SHARE * m.ki * c.abs() * seconds).max(-band);
-    let winding_s = if level > 0.0 { tau * (band / (band - level)).ln() } else { 0.0 };
-    (winding_s <= PIN_COST_SHARE * seconds).then_some(level)
+    let from_rest_s = if level > 0.0 { tau * (band / (band - level)).ln() } else { 0.0 };
+    (from_rest_s <= seconds).then_some(level)
 }
 
 /// The tail of a section that ends with the axis standing short of the end point, for long
@@ -134,8 +150,11 @@ pub(crate) fn pin_level(m: &AxisModel, u_edge: f64, c: f64, seconds: f64) -> Opt
 /// at the end point), with the drive wound at least to `pin.wound` towards the edge on c's
 /// side rather than unwound into the band. With the command held at the end point after it,
 /// the integrator then carries the drive past the edge within the standstill and the axis
-/// creeps in. Ends within `max_samples`, with `c` last.
+/// creeps in. Winds for `pin.most_s` at most; ends within `max_samples`, with `c` last.
 pub(crate) fn settle_pinned(m: &AxisModel, dt: f64, start: EndState, pin: &Pin, max_samples: usize) -> Vec<f64> {
+    // Past it the tail winds no further: the command goes to the end point as fast as the band
+    // allows.
+    let winding = (pin.most_s / dt).ceil() as usize;
     let c = pin.c;
     let dir = c.signum();
     let u_pin = PIN_BAND * pin.u_edge;
@@ -150,9 +169,10 @@ pub(crate) fn settle_pinned(m: &AxisModel, dt: f64, start: EndState, pin: &Pin, 
         // is unwound first.
         let u_held = dir * (m.kp * c + m.ki * ie);
         let fits = lo <= c && c <= hi;
+        let wound = u_held >= pin.wound || out.len() >= winding;
         let y = if lo > hi {
             0.5 * (lo + hi)
-        } else if u_held < pin.wound {
+        } else if !wound {
             if dir > 0.0 { hi } else { lo }
         } else if fits {
             c
@@ -164,7 +184,7 @@ pub(crate) fn settle_pinned(m: &AxisModel, dt: f64, start: EndState, pin: &Pin, 
         ie += 0.5 * dt * (e + y);
         e = y;
         out.push(e);
-        if fits && u_held >= pin.wound {
+        if fits && wound {
             return out;
         }
     }
@@ -250,8 +270,7 @@ mod tests {
         // The axis stands 0.6 um short (below the end point: c > 0), the drive well inside the
         // band; the edge at 60 V.
         for (start, c) in [(EndState { e: 2e-3, ie: -0.01 }, 6e-4), (EndState { e: -1e-3, ie: 0.02 }, -6e-4)] {
-            let wound = pin_level(&m, 60.0, c, 30.0).expect("30 s are pinned");
-            let pin = Pin { c, p: 0.0, u_edge: 60.0, wound };
+            let pin = Pin::new(&m, 60.0, c, 0.0, 30.0).expect("30 s are pinned");
             let tail = settle_pinned(&m, dt, start, &pin, 100_000);
             assert_eq!(tail.last().copied(), Some(c));
             assert!(tail.len() < 100_000);
@@ -259,7 +278,7 @@ mod tests {
             let ie = held_within(&m, dt, start, &tail, PIN_BAND * 60.0);
             // Wound as far as asked on c's side.
             let u = m.kp * c + m.ki * ie;
-            assert!(c.signum() * u >= wound * (1.0 - 1e-9), "{u}");
+            assert!(c.signum() * u >= pin.wound * (1.0 - 1e-9), "{u}");
         }
     }
 
@@ -270,10 +289,26 @@ mod tests {
         // brings the command to the end point (it ran to its 10 s bound once).
         let (m, dt) = (model(), 1e-3);
         let start = EndState { e: -0.106, ie: 0.034 };
-        let pin = Pin { c: 6e-4, p: 0.0, u_edge: 60.0, wound: pin_level(&m, 60.0, 6e-4, 150.0).unwrap() };
+        let pin = Pin::new(&m, 60.0, 6e-4, 0.0, 150.0).unwrap();
         let tail = settle_pinned(&m, dt, start, &pin, 10_000);
         assert!(tail.len() < 50, "{}", tail.len());
         assert_eq!(tail.last().copied(), Some(6e-4));
+    }
+
+    #[test]
+    fn a_pinned_tail_winds_within_its_share_of_the_standstill() {
+        // From a drive at rest, 5 s of standstill ask for 57 V of winding, 3.7 s of it: more
+        // than the 2.5 s the tail may take. It then goes to the end point within the band,
+        // wound as far as it got.
+        let (m, dt) = (model(), 1e-3);
+        let pin = Pin::new(&m, 60.0, 6e-4, 0.0, 5.0).unwrap();
+        let start = EndState { e: 0.0, ie: 0.0 };
+        let tail = settle_pinned(&m, dt, start, &pin, 100_000);
+        assert!(tail.len() > 2500 && tail.len() < 2600, "{}", tail.len());
+        assert_eq!(tail.last().copied(), Some(6e-4));
+        let ie = held_within(&m, dt, start, &tail, PIN_BAND * 60.0);
+        let u = m.kp * 6e-4 + m.ki * ie;
+        assert!(u > 10.0 && u < pin.wound, "{u}");
     }
 
     #[test]
@@ -285,12 +320,12 @@ mod tests {
         // Two minutes and a half wind 45 V at half the rate: the tail winds the rest.
         let level = pin_level(&m, edge, c, 150.0).unwrap();
         assert!((level - (band - 45.0)).abs() < 1e-9, "{level}");
-        // Half a minute: 49.8 V to wind in the tail, 1.9 s of it from rest.
+        // Half a minute: 49.8 V to wind in the tail.
         assert!(pin_level(&m, edge, -c, 30.0).is_some_and(|l| (l - (band - 9.0)).abs() < 1e-9));
-        // 12.7 s: 2.8 s of winding from rest, under 30% of the standstill; 8 s: 3.2 s, over it;
+        // 8 s: 3.2 s of winding from rest, within the standstill; 3 s: 4.2 s, longer than it;
         // under three time constants: never.
-        assert!(pin_level(&m, edge, c, 12.7).is_some());
-        assert_eq!(pin_level(&m, edge, c, 8.0), None);
+        assert!(pin_level(&m, edge, c, 8.0).is_some());
+        assert_eq!(pin_level(&m, edge, c, 3.0), None);
         assert_eq!(pin_level(&m, edge, c, 2.9), None);
         // Very long: the standstill winds the drive from the other edge's side of the band.
         assert_eq!(pin_level(&m, edge, c, 1e4), Some(-band));
