@@ -77,6 +77,13 @@ impl Frame {
     }
 }
 
+/// One axis's model standing at the command `command`, the same machine point named `at`
+/// (an offset change): position and command move with it, the velocity and integral stay.
+pub fn name_anew(s: &mut AxisState, command: &mut f64, at: f64) {
+    s.x += at - *command;
+    *command = at;
+}
+
 /// The planned samples of the controller's G0 from `from` to `to`: a straight line rest to
 /// rest at the axes' limits (SPEC.md), the same plan as a dense rapid's.
 pub fn rapid_samples(from: Vec3, to: Vec3, limits: &Limits) -> Result<Vec<[f64; AXES]>, crate::diag::Diagnostic> {
@@ -153,10 +160,10 @@ impl Timeline {
     /// states move with it, the drives' velocity and integral stay.
     fn rename(&mut self, at: [f64; AXES]) {
         for ((state, command), at) in self.state.iter_mut().zip(&mut self.command).zip(at) {
-            if let Some(s) = state {
-                s.x += at - *command;
+            match state {
+                Some(s) => name_anew(s, command, at),
+                None => *command = at,
             }
-            *command = at;
         }
     }
 

@@ -233,11 +233,9 @@ impl<'p> Builder<'p> {
     /// The program names the twins' position `at` from now on (an offset change,
     /// `timeline::Frame`): each twin's position and command move with it, in one frame.
     pub fn rename(&mut self, at: [f64; AXES]) {
-        for (a, twin) in self.twin.iter_mut().enumerate() {
+        for (twin, at) in self.twin.iter_mut().zip(at) {
             for (state, last) in twin.iter_mut().flatten() {
-                let d = at[a] - *last;
-                state.x += d;
-                *last = at[a];
+                crate::pipeline::timeline::name_anew(state, last, at);
             }
         }
     }
