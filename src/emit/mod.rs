@@ -146,29 +146,25 @@ pub fn writes_dense(cmd: &[[f64; AXES]]) -> bool {
 
 /// Writes one section.
 pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
+    section_in(out, s, dense, format, PARALLEL_BLOCKS);
+}
+
+/// [`section`], in two halves at once from `parallel_from` samples.
+fn section_in(out: &mut String, s: &Section, dense: &Dense, format: &Format, parallel_from: usize) {
     let cmd = dense.command;
     let moved = moved_axes(cmd);
     // The sample at which `n` moves are done (0: the section's start).
     let done_at = |n: usize| if n == 0 { 0 } else { dense.move_end_sample.get(n - 1).copied().unwrap_or(0) };
-    let mut lines = s.inline.iter().filter(|p| p.kind == Inline::Line).peekable();
-    let mut flush_lines = |out: &mut String, k: usize| {
-        while let Some(p) = lines.next_if(|p| done_at(p.after_moves) <= k) {
-            out.push_str(&p.pass.text);
+    let due = |kind: Inline| -> Vec<(usize, &str)> {
+        s.inline.iter().filter(|p| p.kind == kind).map(|p| (done_at(p.after_moves), p.pass.text.as_str())).collect()
+    };
+    let (lines, spindle) = (due(Inline::Line), due(Inline::Spindle));
+    if cmd.len() < 2 || !moved.iter().any(|&m| m) {
+        for (_, text) in &lines {
+            out.push_str(text);
             out.push('\n');
         }
-    };
-    // S words ride on the dense block that starts at their instant; the last one of a block wins.
-    let mut spindle = s.inline.iter().filter(|p| p.kind == Inline::Spindle).peekable();
-    let mut spindle_at = |k: usize| {
-        let mut word = None;
-        while let Some(p) = spindle.next_if(|p| done_at(p.after_moves) < k) {
-            word = Some(p.pass.text.as_str());
-        }
-        word
-    };
-    if cmd.len() < 2 || !moved.iter().any(|&m| m) {
-        flush_lines(out, usize::MAX);
-        if let Some(w) = spindle_at(usize::MAX) {
+        if let Some((_, w)) = spindle.last() {
             out.push_str(w);
             out.push('\n');
         }
@@ -176,39 +172,30 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
     }
     let mut feed = String::new();
     push_shortest(&mut feed, 60000.0 / format.period_ms);
-    let d = format.decimals;
-    let (scale, pow) = quantum(&s.output, d);
-    let units = |x: f64| (x * scale * pow).round();
     let start = [s.start.x, s.start.y, s.start.z];
-    let mut prev: [f64; AXES] = std::array::from_fn(|a| units(start[a]));
+    let w = Blocks { cmd, start, moved, lines: &lines, spindle: &spindle, feed: &feed, format, output: &s.output };
     if s.output.dense_mm {
         out.push_str("G21\n");
     }
     out.push_str("G93\n");
-    flush_lines(out, 0);
-    for (k, p) in cmd.iter().enumerate().skip(1) {
-        out.push_str("G1");
-        for a in 0..AXES {
-            if !moved[a] {
-                continue;
-            }
-            out.push(' ');
-            out.push(AXIS_NAMES[a]);
-            let n = units(p[a]);
-            let v = if s.output.incremental { n - prev[a] } else { n };
-            push_fixed(out, v, d);
-            prev[a] = n;
-        }
-        out.push_str(" F");
-        out.push_str(&feed);
-        if let Some(w) = spindle_at(k) {
-            out.push(' ');
-            out.push_str(w);
-        }
+    let n = cmd.len();
+    for (_, text) in &lines[..w.flushed_after(0)] {
+        out.push_str(text);
         out.push('\n');
-        flush_lines(out, k);
     }
-    flush_lines(out, usize::MAX);
+    if n < parallel_from.max(3) {
+        w.write(out, 1..n);
+    } else {
+        // Two halves at once, the second written as the first leaves it.
+        let mid = n / 2;
+        let mut second = String::with_capacity(out.capacity().saturating_sub(out.len()) / 2);
+        rayon::join(|| w.write(out, 1..mid), || w.write(&mut second, mid..n));
+        out.push_str(&second);
+    }
+    for (_, text) in &lines[w.flushed_after(n - 1)..] {
+        out.push_str(text);
+        out.push('\n');
+    }
     if !s.output.inverse_time {
         out.push_str("G94\n");
     }
@@ -222,9 +209,80 @@ pub fn section(out: &mut String, s: &Section, dense: &Dense, format: &Format) {
         out.push('\n');
     }
     // An S word whose instant the motion never reached (its move took no period) stands after it.
-    if let Some(w) = spindle_at(usize::MAX) {
+    if let Some((_, w)) = spindle[w.taken_before(n - 1)..].last() {
         out.push_str(w);
         out.push('\n');
+    }
+}
+
+/// Dense blocks from which a section's text is written in two halves at once.
+const PARALLEL_BLOCKS: usize = 65_536;
+
+/// The dense blocks of a section, written by any range of samples as the whole run writes them.
+struct Blocks<'a> {
+    cmd: &'a [[f64; AXES]],
+    start: [f64; AXES],
+    moved: [bool; AXES],
+    /// The inline lines, each due after the dense block of its sample, and the S words, each
+    /// riding on the first block after its sample (the last of a block's wins).
+    lines: &'a [(usize, &'a str)],
+    spindle: &'a [(usize, &'a str)],
+    feed: &'a str,
+    format: &'a Format,
+    output: &'a OutputMode,
+}
+
+impl Blocks<'_> {
+    /// How many inline lines stand once block `k` is written (the first ones due by then).
+    fn flushed_after(&self, k: usize) -> usize {
+        self.lines.iter().take_while(|l| l.0 <= k).count()
+    }
+
+    /// How many S words blocks up to `k` have taken.
+    fn taken_before(&self, k: usize) -> usize {
+        self.spindle.iter().take_while(|w| w.0 < k).count()
+    }
+
+    /// Blocks `ks` (from 1), each followed by the inline lines due after it.
+    fn write(&self, out: &mut String, ks: std::ops::Range<usize>) {
+        let d = self.format.decimals;
+        let (scale, pow) = quantum(self.output, d);
+        let units = |x: f64| (x * scale * pow).round();
+        let before = if ks.start <= 1 { self.start } else { self.cmd[ks.start - 1] };
+        let mut prev: [f64; AXES] = std::array::from_fn(|a| units(before[a]));
+        let (mut line, mut word) = (self.flushed_after(ks.start - 1), self.taken_before(ks.start - 1));
+        for k in ks {
+            let p = &self.cmd[k];
+            out.push_str("G1");
+            for a in 0..AXES {
+                if !self.moved[a] {
+                    continue;
+                }
+                out.push(' ');
+                out.push(AXIS_NAMES[a]);
+                let n = units(p[a]);
+                let v = if self.output.incremental { n - prev[a] } else { n };
+                push_fixed(out, v, d);
+                prev[a] = n;
+            }
+            out.push_str(" F");
+            out.push_str(self.feed);
+            let mut s_word = None;
+            while word < self.spindle.len() && self.spindle[word].0 < k {
+                s_word = Some(self.spindle[word].1);
+                word += 1;
+            }
+            if let Some(w) = s_word {
+                out.push(' ');
+                out.push_str(w);
+            }
+            out.push('\n');
+            while line < self.lines.len() && self.lines[line].0 <= k {
+                out.push_str(self.lines[line].1);
+                out.push('\n');
+                line += 1;
+            }
+        }
     }
 }
 
@@ -290,6 +348,38 @@ mod tests {
         );
         let out = OutputMode { inverse_time: true, ..out };
         check(out, &cmd, &[0, 2], "G21\nG93\n(after move 0)\nG1 X25.4001 F60000\nG1 X25.5000 F60000\nG20\n");
+    }
+
+    #[test]
+    fn a_section_written_in_two_halves_is_the_section_written_in_one() {
+        // Lines and S words due before, at and after the cut (sample 20 of 41), several at one
+        // sample, at the start and at the last sample; absolute and incremental, mm and inch.
+        let n = 41;
+        let cmd: Vec<[f64; AXES]> = (0..n).map(|k| [0.01 * k as f64, 0.5, 0.003 * (k * k) as f64]).collect();
+        let ends: Vec<usize> = vec![0, 3, 19, 20, 20, 21, 40, 40];
+        let inline: Vec<InlinePass> = (0..=ends.len())
+            .flat_map(|m| {
+                let kind = if m % 2 == 0 { Inline::Line } else { Inline::Spindle };
+                let text = if kind == Inline::Line { format!("(after move {m})") } else { format!("S{}", 100 * m) };
+                [
+                    InlinePass { after_moves: m, pass: pass(&text), kind },
+                    InlinePass { after_moves: m, pass: pass("(and)"), kind: Inline::Line },
+                ]
+            })
+            .collect();
+        for output in [MM, OutputMode { inch: true, incremental: true, ..MM }] {
+            let s = Section { start: Vec3::new(0.0, 0.5, 0.0), moves: Vec::new(), inline: inline.clone(), output };
+            let dense = Dense { command: &cmd, move_end_sample: &ends };
+            let f = Format { machine: "m".into(), period_ms: 1.0, decimals: 4 };
+            let mut one = String::new();
+            section_in(&mut one, &s, &dense, &f, usize::MAX);
+            assert!(one.contains("S700") && one.contains("(after move 8)"), "{one}");
+            for from in [3, n] {
+                let mut two = String::new();
+                section_in(&mut two, &s, &dense, &f, from);
+                assert_eq!(one, two, "from {from}");
+            }
+        }
     }
 
     #[test]

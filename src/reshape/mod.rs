@@ -635,27 +635,23 @@ pub fn reshape_section_from(
     opts: &Options,
     start: &[AxisState; AXES],
 ) -> SectionShape {
-    use rayon::prelude::*;
     // The axes are independent: in parallel (the result does not depend on the scheduling).
-    // The unshaped predictions are tasks of their own: three axes on two cores leave a core
-    // idle for a third of the reshaping, which they fill.
+    // The unshaped predictions are tasks of their own, taken after the reshapes: three axes on
+    // two cores leave a core idle for a third of the reshaping, which they fill.
     let tasks = if opts.predict { 2 * AXES } else { AXES };
-    let mut done: Vec<(Vec<f64>, Option<f64>, f64, AxisState)> = (0..tasks)
-        .into_par_iter()
-        .map(|j| {
-            let a = j % AXES;
-            let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
-            match (&drives[a], j < AXES) {
-                (Some(d), true) => {
-                    let r = reshape_axis_from(&x, dt, d, method, opts, start[a], opts.stands_after[a]);
-                    (r.cmd, r.predicted_mm, 0.0, r.end)
-                }
-                (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts), start[a]),
-                (None, true) => (x, None, 0.0, start[a]),
-                (None, false) => (Vec::new(), None, 0.0, start[a]),
+    let mut done: Vec<(Vec<f64>, Option<f64>, f64, AxisState)> = in_order(tasks, |j| {
+        let a = j % AXES;
+        let x: Vec<f64> = points.iter().map(|p| p[a]).collect();
+        match (&drives[a], j < AXES) {
+            (Some(d), true) => {
+                let r = reshape_axis_from(&x, dt, d, method, opts, start[a], opts.stands_after[a]);
+                (r.cmd, r.predicted_mm, 0.0, r.end)
             }
-        })
-        .collect();
+            (Some(d), false) => (Vec::new(), None, predict_unshaped(&x, dt, d, opts), start[a]),
+            (None, true) => (x, None, 0.0, start[a]),
+            (None, false) => (Vec::new(), None, 0.0, start[a]),
+        }
+    });
     let unshaped: Vec<f64> = done.drain(AXES..).map(|d| d.2).collect();
     let predicted = std::array::from_fn(|a| {
         done[a].1.map(|reshaped_mm| Prediction { unshaped_mm: unshaped.get(a).copied().unwrap_or(0.0), reshaped_mm })
@@ -663,6 +659,29 @@ pub fn reshape_section_from(
     let end = std::array::from_fn(|a| done[a].3);
     let cols: Vec<Vec<f64>> = done.into_iter().map(|c| c.0).collect();
     SectionShape { command: merge_axes(&cols), predicted, end }
+}
+
+/// `job(0)` to `job(tasks - 1)` on the pool's threads, each thread taking the next job in this
+/// order as it finishes one; their results in job order. A parallel iterator splits the jobs
+/// between the threads beforehand: on the CAM raster one thread got the reshapes of X and Z
+/// (380 ms) and the other that of Y and the three predictions (255 ms).
+fn in_order<T: Send>(tasks: usize, job: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let threads = rayon::current_num_threads().clamp(1, tasks.max(1));
+    let mut done: Vec<(usize, T)> = (0..threads)
+        .into_par_iter()
+        .flat_map_iter(|_| {
+            std::iter::from_fn(|| {
+                let j = next.fetch_add(1, Ordering::Relaxed);
+                (j < tasks).then(|| (j, job(j)))
+            })
+            .collect::<Vec<_>>()
+        })
+        .collect();
+    done.sort_by_key(|d| d.0);
+    done.into_iter().map(|d| d.1).collect()
 }
 
 /// The per-axis results of a section as samples: every axis padded with its last value to the
@@ -756,6 +775,12 @@ mod tests {
         assert!(e < 1e-3, "{e}");
         let e = check(&[0.0, 0.0015, 0.006, 0.0105, 0.012, 0.012]);
         assert!(e < 1e-3, "{e}");
+    }
+
+    #[test]
+    fn jobs_taken_in_order_come_back_in_order() {
+        assert_eq!(in_order(7, |j| j * j), vec![0, 1, 4, 9, 16, 25, 36]);
+        assert!(in_order(0, |j| j).is_empty());
     }
 
     #[test]
