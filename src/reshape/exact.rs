@@ -443,11 +443,12 @@ pub(crate) fn repair<F: Friction + ?Sized>(
         let before = (a..horizon).map(|j| (x[j] - states[j].x).abs()).fold(0.0, f64::max);
         let mut trial = cmd[a - 1..horizon].to_vec();
         let mut s = s0;
+        let mut slope = f64::NAN;
         for (i, xj) in (1..).zip(&x[a..b]) {
             let g = |xk: f64| model.reach(&s, trial[i - 1], xk) - xj;
             let g0 = g(trial[i]);
             if g0.abs() > 1e-12 {
-                trial[i] = root_near(&g, trial[i], g0);
+                trial[i] = root_from(&g, trial[i], g0, &mut slope);
             }
             s = step(&s, trial[i - 1], trial[i]);
         }
@@ -701,16 +702,40 @@ pub(crate) fn land<F: Friction + ?Sized>(
 /// away from x0 against the sign of g0, then Illinois regula falsi. Without a bracket within
 /// 1 m it returns x0.
 fn root_near(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64) -> f64 {
+    let mut unknown = f64::NAN;
+    root_from(g, x0, g0, &mut unknown)
+}
+
+/// How far past the root that the last slope predicts [`root_from`] takes its first step, so
+/// that the step brackets it wherever the slope has not grown.
+const SLOPE_REACH: f64 = 1.25;
+
+/// [`root_near`] with `slope`, the secant slope of `g` between x0 and the root of the last
+/// solve nearby (NaN: none), for the first step: [`SLOPE_REACH`] times as far as the slope
+/// puts the root, rather than |g0|, from which the doubling took some 9 steps to bracket a root
+/// of one step ahead (a period's response is about a tenth of the command's change). The
+/// secant of this solve is left in `slope`.
+fn root_from(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64, slope: &mut f64) -> f64 {
+    let root = bracket_and_solve(g, x0, g0, *slope);
+    *slope = match root {
+        Some((c, gc)) if c != x0 => (gc - g0) / (c - x0),
+        _ => f64::NAN,
+    };
+    root.map_or(x0, |r| r.0)
+}
+
+/// The root and g there, or `None` without a bracket within 1 m.
+fn bracket_and_solve(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64, slope: f64) -> Option<(f64, f64)> {
     let dir = -g0.signum();
     let (mut a, mut ga) = (x0, g0);
-    let mut step = g0.abs().max(1e-9);
+    let mut step = if slope > 0.0 && slope.is_finite() { SLOPE_REACH * g0.abs() / slope } else { g0.abs().max(1e-9) };
     let (mut b, mut gb) = (x0, g0);
     let mut found = false;
     while step < 1e3 {
         b = x0 + dir * step;
         gb = g(b);
         if gb == 0.0 {
-            return b;
+            return Some((b, gb));
         }
         if gb.signum() != ga.signum() {
             found = true;
@@ -720,31 +745,33 @@ fn root_near(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64) -> f64 {
         step *= 2.0;
     }
     if !found {
-        return x0;
+        return None;
     }
+    // The values of g at a and b, before Illinois halves the one that stays.
+    let (mut ta, mut tb) = (ga, gb);
     let mut side = 0;
     for _ in 0..100 {
         let c = b - gb * (b - a) / (gb - ga);
         let c = if c.is_finite() && (c - a) * (c - b) < 0.0 { c } else { 0.5 * (a + b) };
         let gc = g(c);
         if gc.abs() <= 1e-12 || (b - a).abs() <= 1e-14 {
-            return c;
+            return Some((c, gc));
         }
         if gc.signum() == gb.signum() {
-            (b, gb) = (c, gc);
+            (b, gb, tb) = (c, gc, gc);
             if side == 1 {
                 ga *= 0.5;
             }
             side = 1;
         } else {
-            (a, ga) = (c, gc);
+            (a, ga, ta) = (c, gc, gc);
             if side == -1 {
                 gb *= 0.5;
             }
             side = -1;
         }
     }
-    if ga.abs() < gb.abs() { a } else { b }
+    Some(if ga.abs() < gb.abs() { (a, ta) } else { (b, tb) })
 }
 
 #[cfg(test)]
@@ -847,6 +874,30 @@ mod tests {
         // The same, below the threshold: the decaying alternation of one step ahead on Test 1.
         let small: Vec<f64> = (0..12).map(|k| 4.7 + if k % 2 == 0 { 0.01 } else { -0.01 }).collect();
         assert!(!alternates(&small));
+    }
+
+    #[test]
+    fn the_last_roots_slope_brackets_the_next_in_fewer_steps() {
+        // One step ahead's shape: a period's response about a tenth of the command's change.
+        let calls = std::cell::Cell::new(0);
+        let g = |x: f64| {
+            calls.set(calls.get() + 1);
+            0.1 * (x - 0.003) + 2.0 * (x - 0.003).powi(3)
+        };
+        let mut slope = f64::NAN;
+        let first = root_from(&g, 0.0, g(0.0), &mut slope);
+        assert_eq!(first, root_near(&g, 0.0, g(0.0)), "without a slope, the same steps");
+        assert!((first - 0.003).abs() < 1e-9 && slope > 0.09 && slope < 0.11, "{first} {slope}");
+        // The next sample's root, a little further on: from the slope the first left, and without.
+        let g2 = |x: f64| g(x) - 0.1 * 0.0002;
+        calls.set(0);
+        let plain = root_near(&g2, first, g2(first));
+        // Each count without the call for g at the start.
+        let without = calls.replace(0) - 1;
+        let next = root_from(&g2, first, g2(first), &mut slope);
+        let with = calls.get() - 1;
+        assert!((next - 0.0032).abs() < 1e-9 && (next - plain).abs() < 1e-11, "{next} {plain}");
+        assert!(with * 2 < without, "{with} evaluations with the slope, {without} without");
     }
 
     #[test]
