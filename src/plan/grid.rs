@@ -5,7 +5,7 @@
 
 use super::Limits;
 use super::corner::{self, Corner, Join};
-use super::path::{Built, MIN_LENGTH_MM, Node, Path, Piece, add_piece, feed_mm_s, unit};
+use super::path::{Built, MIN_LENGTH_MM, Node, Path, Piece, Store, add_piece, feed_mm_s, unit};
 use crate::geometry::{Curve, Line};
 use crate::interp::Move;
 
@@ -33,7 +33,7 @@ fn build_in<'a>(moves: &'a [Move], limits: &Limits, blend: bool, parallel_from: 
     let mut move_end_s = vec![f64::NAN; moves.len()];
     if n < parallel_from.max(2) {
         let part = build_part(moves, &live, &joins, 0..n, limits, n, &mut move_end_s, 0);
-        let mut path = Path { pieces: Halves::one(part.path.pieces), nodes: Halves::one(part.path.nodes), move_end_s };
+        let mut path = Path { pieces: Halves::one(part.path.pieces), nodes: Nodes::one(part.path.nodes), move_end_s };
         finish_path(&mut path);
         return path;
     }
@@ -50,16 +50,16 @@ fn build_in<'a>(moves: &'a [Move], limits: &Limits, blend: bool, parallel_from: 
     let (mut head, tail) = (first.path, &mut second.path);
     let (s0, i0) = (first.end_s, head.pieces.len() as u32);
     if second.back_cap < f64::INFINITY
-        && let Some(last) = head.nodes.last_mut()
+        && let Some(last) = head.nodes.slots.last_mut()
     {
         last.cap = last.cap.min(second.back_cap);
     }
-    for node in &mut tail.nodes {
+    for node in &mut tail.nodes.slots {
         node.s += s0;
         node.piece += i0;
     }
     if let Some(i) = second.takes_pending_at {
-        let node = &mut tail.nodes[i];
+        let node = &mut tail.nodes.slots[i];
         node.cap = node.cap.min(first.pending_out.unwrap_or(f64::INFINITY));
     }
     for e in &mut move_end_s[split_at..] {
@@ -69,7 +69,7 @@ fn build_in<'a>(moves: &'a [Move], limits: &Limits, blend: bool, parallel_from: 
     }
     let mut path = Path {
         pieces: Halves { head: head.pieces, tail: std::mem::take(&mut tail.pieces) },
-        nodes: Halves { head: head.nodes, tail: std::mem::take(&mut tail.nodes) },
+        nodes: Nodes { head: head.nodes, tail: std::mem::take(&mut tail.nodes) },
         move_end_s,
     };
     finish_path(&mut path);
@@ -106,7 +106,7 @@ fn build_part<'a>(
     move_end_s: &mut [f64],
     first_move: usize,
 ) -> Part<'a> {
-    let path = Built { pieces: Vec::with_capacity(2 * room), nodes: Vec::with_capacity(6 * room) };
+    let path = Built { pieces: Vec::with_capacity(2 * room), nodes: Store::with_capacity(6 * room) };
     let mut part = Part { path, end_s: 0.0, takes_pending_at: None, pending_out: None, back_cap: f64::INFINITY };
     let path = &mut part.path;
     let mut s = 0.0;
@@ -162,7 +162,7 @@ fn build_part<'a>(
                 *end = 0.5 * (s0 + s);
             }
             Some(Join::Cap(c)) => {
-                match path.nodes.last_mut() {
+                match path.nodes.slots.last_mut() {
                     Some(last) => last.cap = last.cap.min(*c),
                     None => part.back_cap = part.back_cap.min(*c),
                 }
@@ -178,10 +178,11 @@ fn build_part<'a>(
 
 /// The run starts and ends at rest; a move that adds no piece ends where the one before ends.
 fn finish_path(path: &mut Path) {
-    if let Some(first) = path.nodes.first_mut() {
+    let nodes = &mut path.nodes;
+    if let Some(first) = if nodes.head.is_empty() { &mut nodes.tail } else { &mut nodes.head }.slots.first_mut() {
         first.cap = 0.0;
     }
-    if let Some(last) = path.nodes.last_mut() {
+    if let Some(last) = if nodes.tail.is_empty() { &mut nodes.head } else { &mut nodes.tail }.slots.last_mut() {
         last.cap = 0.0;
     }
     let mut prev = 0.0;
@@ -204,29 +205,9 @@ impl<T> Halves<T> {
         Halves { head, tail: Vec::new() }
     }
 
-    pub fn len(&self) -> usize {
+    #[cfg(test)]
+    fn len(&self) -> usize {
         self.head.len() + self.tail.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    pub fn get(&self, i: usize) -> Option<&T> {
-        if i < self.head.len() { self.head.get(i) } else { self.tail.get(i - self.head.len()) }
-    }
-
-    fn first_mut(&mut self) -> Option<&mut T> {
-        if self.head.is_empty() { self.tail.first_mut() } else { self.head.first_mut() }
-    }
-
-    fn last_mut(&mut self) -> Option<&mut T> {
-        if self.tail.is_empty() { self.head.last_mut() } else { self.tail.last_mut() }
-    }
-
-    /// The whole as one slice, when it was built in one piece (`build` without `split`).
-    pub fn flat(&self) -> Option<&[T]> {
-        self.tail.is_empty().then_some(&self.head[..])
     }
 }
 
@@ -240,14 +221,50 @@ impl<T> std::ops::Index<usize> for Halves<T> {
     }
 }
 
+/// The nodes of a run's grid as the two stores they were built in.
+pub struct Nodes {
+    head: Store,
+    tail: Store,
+}
+
+impl Nodes {
+    fn one(head: Store) -> Self {
+        Nodes { head, tail: Store::default() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.head.len() + self.tail.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    #[inline]
+    pub fn node(&self, i: usize) -> Node {
+        let h = self.head.len();
+        if i < h { self.head.node(i) } else { self.tail.node(i - h) }
+    }
+
+    /// The nodes one by one, when they were built in one piece (`build` without `split`).
+    pub fn whole(&self) -> Option<Vec<Node>> {
+        self.tail.is_empty().then(|| (0..self.head.len()).map(|i| self.head.node(i)).collect())
+    }
+}
+
 /// The nodes of a grid, however they are stored.
-pub trait Grid: std::ops::Index<usize, Output = Node> {
+pub trait Grid {
     fn len(&self) -> usize;
+    fn node(&self, i: usize) -> Node;
 }
 
 impl Grid for [Node] {
     fn len(&self) -> usize {
         <[Node]>::len(self)
+    }
+    #[inline]
+    fn node(&self, i: usize) -> Node {
+        self[i]
     }
 }
 
@@ -255,11 +272,19 @@ impl Grid for Vec<Node> {
     fn len(&self) -> usize {
         Vec::len(self)
     }
+    #[inline]
+    fn node(&self, i: usize) -> Node {
+        self[i]
+    }
 }
 
-impl Grid for Halves<Node> {
+impl Grid for Nodes {
     fn len(&self) -> usize {
-        Halves::len(self)
+        Nodes::len(self)
+    }
+    #[inline]
+    fn node(&self, i: usize) -> Node {
+        Nodes::node(self, i)
     }
 }
 
@@ -305,11 +330,11 @@ mod tests {
                 let moves = lines(&pts[..len]);
                 let one = build_in(&moves, &limits, true, usize::MAX);
                 let two = build_in(&moves, &limits, true, 2);
-                assert!(one.nodes.flat().is_some() && two.nodes.flat().is_none());
+                assert!(one.nodes.whole().is_some() && two.nodes.whole().is_none());
                 assert_eq!(one.nodes.len(), two.nodes.len());
                 assert_eq!(one.pieces.len(), two.pieces.len());
                 for i in 0..one.nodes.len() {
-                    let (a, b) = (&one.nodes[i], &two.nodes[i]);
+                    let (a, b) = (one.nodes.node(i), two.nodes.node(i));
                     assert_eq!((a.piece, a.u, a.cap, a.tan, a.curv), (b.piece, b.u, b.cap, b.tan, b.curv), "node {i}");
                     assert!((a.s - b.s).abs() < 1e-12, "{} {}", a.s, b.s);
                     assert_eq!(one.pieces[a.piece as usize].point(a.u), two.pieces[b.piece as usize].point(b.u));

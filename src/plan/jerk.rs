@@ -71,7 +71,8 @@ pub fn window(limits: &Limits, acc: &[f64; AXES]) -> Option<usize> {
 /// stretch still exceeds a limit after the last pass.
 pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> Option<RunSamples> {
     // The stretches are slices of the grid: it is built in one piece for this planner.
-    let nodes = path.nodes.flat()?;
+    let owned = path.nodes.whole()?;
+    let nodes = &owned[..];
     let n = nodes.len();
     if n < 2 {
         return Some(sample::sample_planned(path, &Profile { v: Vec::new() }, limits.period_s, start, end));

@@ -7,7 +7,7 @@
 
 use super::Limits;
 use super::corner::Corner;
-use super::grid::Halves;
+use super::grid::{Halves, Nodes};
 use crate::AXES;
 use crate::geometry::blend::Blend;
 use crate::geometry::{Curve, Derivs, Line, Vec3};
@@ -83,10 +83,68 @@ pub struct Node {
     pub cap: f64,
 }
 
+/// A node as the grid keeps it: where it is, its cap, and which shape it has. The nodes of a
+/// line share one shape (they differ only in s and u): 32 bytes a node there, against 96 for a
+/// node with a shape of its own.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Slot {
+    pub s: f64,
+    pub u: f64,
+    pub cap: f64,
+    pub piece: u32,
+    shape: u32,
+}
+
+/// The derivatives of a node: du/ds, d2u/ds2, dx/ds and d2x/ds2.
+#[derive(Clone, Copy, Debug)]
+struct Shape {
+    m: f64,
+    k: f64,
+    tan: [f64; AXES],
+    curv: [f64; AXES],
+}
+
+/// Grid nodes as they are kept (see [`Slot`]), read as [`Node`]s.
+#[derive(Default)]
+pub struct Store {
+    pub(super) slots: Vec<Slot>,
+    shapes: Vec<Shape>,
+}
+
+impl Store {
+    pub(super) fn with_capacity(nodes: usize) -> Self {
+        Store { slots: Vec::with_capacity(nodes), shapes: Vec::with_capacity(nodes) }
+    }
+
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    #[inline]
+    pub fn node(&self, i: usize) -> Node {
+        let sl = &self.slots[i];
+        let sh = &self.shapes[sl.shape as usize];
+        Node { s: sl.s, u: sl.u, m: sh.m, k: sh.k, piece: sl.piece, tan: sh.tan, curv: sh.curv, cap: sl.cap }
+    }
+
+    /// Appends a node with a shape of its own, or (`shared`) with the shape of the node before.
+    fn push(&mut self, n: Node, shared: bool) {
+        if !shared || self.shapes.is_empty() {
+            self.shapes.push(Shape { m: n.m, k: n.k, tan: n.tan, curv: n.curv });
+        }
+        let shape = (self.shapes.len() - 1) as u32;
+        self.slots.push(Slot { s: n.s, u: n.u, cap: n.cap, piece: n.piece, shape });
+    }
+}
+
 /// The path of a run of moves and its grid.
 pub struct Path<'a> {
     pub pieces: Halves<Piece<'a>>,
-    pub nodes: Halves<Node>,
+    pub nodes: Nodes,
     /// For each move of the run, the arc length where it ends (at a blended corner: the
     /// blend's midpoint, nearest the corner).
     pub move_end_s: Vec<f64>,
@@ -112,7 +170,7 @@ pub(super) fn unit(v: Vec3) -> Vec3 {
 /// A grid under construction: its pieces and nodes.
 pub(super) struct Built<'a> {
     pub pieces: Vec<Piece<'a>>,
-    pub nodes: Vec<Node>,
+    pub nodes: Store,
 }
 
 /// Appends the grid of one piece starting at arc length `s0`, its first node capped at
@@ -139,7 +197,7 @@ pub(super) fn add_piece<'a>(
         let template = make_node(&piece, index, a, s0, feed, limits, Some(&d));
         for i in 0..=n {
             let u = if i == n { b } else { a + (b - a) * i as f64 / n as f64 };
-            path.nodes.push(Node { u, s: s0 + len * (u - a) / (b - a), ..template });
+            path.nodes.push(Node { u, s: s0 + len * (u - a) / (b - a), ..template }, i > 0);
         }
         s0 + len
     } else {
@@ -151,7 +209,7 @@ pub(super) fn add_piece<'a>(
         };
         march(path, &piece, index, a, b, s0, feed, h_max, limits)
     };
-    path.nodes[first].cap = path.nodes[first].cap.min(first_cap);
+    path.nodes.slots[first].cap = path.nodes.slots[first].cap.min(first_cap);
     path.pieces.push(piece);
     end_s
 }
@@ -171,7 +229,7 @@ fn march(
     let first = path.nodes.len();
     let acc_hi = limits.acc_max_mm_s2.iter().cloned().fold(0.0, f64::max);
     let (mut u, mut s) = (a, s0);
-    path.nodes.push(make_node(piece, index, a, s0, feed, limits, None));
+    path.nodes.push(make_node(piece, index, a, s0, feed, limits, None), false);
     // The step wanted where the curvature is `kappa`: a fraction of a period's travel at the
     // speed the curve allows, and a small turn of the tangent.
     let target = |kappa: f64| {
@@ -189,7 +247,7 @@ fn march(
     };
     let norm = |c: &[f64; AXES]| c.iter().map(|c| c * c).sum::<f64>().sqrt();
     while u < b {
-        let node = path.nodes[path.nodes.len() - 1];
+        let node = path.nodes.node(path.nodes.len() - 1);
         let h = target(norm(&node.curv));
         // |C'| and its derivative (C' . C'') / |C'| at the start, from the node's du/ds and d2u/ds2.
         let (f0, df0) = if node.m > 0.0 { (1.0 / node.m, -node.k / (node.m * node.m * node.m)) } else { (0.0, 0.0) };
@@ -221,7 +279,7 @@ fn march(
         };
         s = next.s;
         u = u1;
-        path.nodes.push(next);
+        path.nodes.push(next, false);
     }
     s
 }
@@ -250,5 +308,29 @@ fn make_node(piece: &Piece, index: u32, u: f64, s: f64, feed: f64, limits: &Limi
         tan: [t.x, t.y, t.z],
         curv: [n.x, n.y, n.z],
         cap,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Vec3;
+
+    #[test]
+    fn a_lines_nodes_share_one_shape_and_a_curves_have_their_own() {
+        let limits = crate::plan::tests::limits();
+        let mut path = Built { pieces: Vec::new(), nodes: Store::default() };
+        let line = Line { p0: Vec3::zeros(), p1: Vec3::new(10.0, 5.0, 0.0) };
+        let end = add_piece(&mut path, Piece::Line(line.clone()), 0.0, 100.0, &limits, f64::INFINITY, 2);
+        let on_line = path.nodes.len();
+        assert!(on_line > 100 && path.nodes.shapes.len() == 1, "{on_line} nodes, {} shapes", path.nodes.shapes.len());
+        let corner = Corner::between(&line, &Line { p0: line.p1, p1: Vec3::new(10.0, 15.0, 0.0) }, 0.5);
+        add_piece(&mut path, Piece::Corner(corner), end, 100.0, &limits, f64::INFINITY, 2);
+        assert_eq!(path.nodes.shapes.len(), 1 + path.nodes.len() - on_line);
+        // Read back as the nodes they were made from.
+        let first = path.nodes.node(0);
+        let last = path.nodes.node(on_line - 1);
+        assert_eq!((first.s, first.u, last.u, first.tan, last.tan), (0.0, 0.0, 1.0, last.tan, first.tan));
+        assert!((last.s - 125f64.sqrt()).abs() < 1e-12 && first.m == last.m);
     }
 }

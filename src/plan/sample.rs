@@ -31,8 +31,9 @@ pub(super) fn arr(p: Vec3) -> [f64; AXES] {
 
 /// The point at arc length `s` within the grid interval starting at node `i`.
 pub(super) fn point_at(path: &Path, i: usize, s: f64) -> Vec3 {
-    let n0 = &path.nodes[i];
-    let Some(n1) = path.nodes.get(i + 1).filter(|n1| n1.piece == n0.piece && n1.s > n0.s) else {
+    let n0 = &path.nodes.node(i);
+    let next = (i + 1 < path.nodes.len()).then(|| path.nodes.node(i + 1));
+    let Some(n1) = next.as_ref().filter(|n1| n1.piece == n0.piece && n1.s > n0.s) else {
         return path.pieces[n0.piece as usize].point(n0.u);
     };
     let h = n1.s - n0.s;
@@ -143,7 +144,7 @@ pub(super) fn time_law<G: Grid + Sync + ?Sized>(nodes: &G, prof: &Profile, perio
 fn durations<G: Grid + Sync + ?Sized>(nodes: &G, prof: &Profile, period_s: f64) -> (Vec<f64>, bool) {
     let n = nodes.len();
     let dt_of = |i: usize, creep: bool| {
-        let ds = nodes[i + 1].s - nodes[i].s;
+        let ds = nodes.node(i + 1).s - nodes.node(i).s;
         let sum = prof.v[i].sqrt() + prof.v[i + 1].sqrt();
         // Both ends at rest cannot happen on a planned interval (every piece has a node that
         // may move between its ends); should it, cross the interval at a slow constant speed.
@@ -200,7 +201,7 @@ fn law_between<G: Grid + Sync + ?Sized>(
             t1 = t0 + dt[i];
         }
         let tl = tau - t0;
-        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        let (n0, n1) = (&nodes.node(i), &nodes.node(i + 1));
         let s = if creep || (prof.v[i] == 0.0 && prof.v[i + 1] == 0.0) {
             n0.s + CREEP_MM_S * tl
         } else {
@@ -270,7 +271,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
     let mut at: Vec<(usize, f64)> = Vec::new();
     for w in bounds.windows(2) {
         let (a, b) = (w[0], w[1]);
-        if nodes[b].s <= nodes[a].s {
+        if nodes.node(b).s <= nodes.node(a).s {
             continue;
         }
         let plain = law_between(nodes, prof, &dt, false, a, b, period_s);
@@ -280,7 +281,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
             continue;
         }
         let mut s: Vec<f64> = plain.iter().map(|&(_, s)| s).collect();
-        s.push(nodes[b].s);
+        s.push(nodes.node(b).s);
         let window = RAMP_PERIODS.min(s.len() / RAMP_SHARE);
         if window < 2 {
             at.extend(plain);
@@ -288,7 +289,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
         }
         let sf = average(&s, window);
         let ramped = intervals(nodes, a, b, &sf[..sf.len() - 1]);
-        if within_limits(nodes, &ramped, nodes[b].s, limits) {
+        if within_limits(nodes, &ramped, nodes.node(b).s, limits) {
             at.extend(ramped);
         } else {
             at.extend(plain);
@@ -296,7 +297,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
     }
     if at.is_empty() {
         // No stretch with a length (nodes a few ulps apart): the run is its end.
-        at.push((0, nodes[0].s));
+        at.push((0, nodes.node(0).s));
     }
     samples_of(path, &at, start, end)
 }
@@ -307,10 +308,10 @@ pub(super) fn intervals<G: Grid + ?Sized>(nodes: &G, a: usize, b: usize, sf: &[f
     let mut i = a;
     sf.iter()
         .map(|&s| {
-            while i + 1 < b && nodes[i + 1].s <= s {
+            while i + 1 < b && nodes.node(i + 1).s <= s {
                 i += 1;
             }
-            (i, s.clamp(nodes[i].s, nodes[i + 1].s.max(nodes[i].s)))
+            (i, s.clamp(nodes.node(i).s, nodes.node(i + 1).s.max(nodes.node(i).s)))
         })
         .collect()
 }
@@ -326,7 +327,7 @@ fn within_limits<G: Grid + Sync + ?Sized>(nodes: &G, at: &[(usize, f64)], s_end:
         let (back, fwd) = ((s(k) - s(k - 1)) / t, (s(k + 1) - s(k)) / t);
         let v = back.max(fwd);
         let acc = (fwd - back) / t;
-        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        let (n0, n1) = (&nodes.node(i), &nodes.node(i + 1));
         if v * v > n0.cap.max(n1.cap) * (1.0 + 1e-9) {
             return false;
         }
@@ -409,7 +410,7 @@ pub fn sample_timed(path: &Path, moves: &[Move], period_s: f64, start: Vec3) -> 
             let s1 = path.move_end_s[j];
             let t0 = ends[j] - dur[j];
             let s = s0 + (s1 - s0) * ((tau - t0) / dur[j]).clamp(0.0, 1.0);
-            while node + 2 < path.nodes.len() && path.nodes[node + 1].s <= s {
+            while node + 2 < path.nodes.len() && path.nodes.node(node + 1).s <= s {
                 node += 1;
             }
             if path.nodes.is_empty() { moves[j].curve.end_point() } else { point_at(path, node, s) }

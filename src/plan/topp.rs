@@ -20,7 +20,7 @@ impl Profile {
     /// sddot on the interval from node `i` (0 on a join).
     #[inline]
     pub fn acc<G: Grid + ?Sized>(&self, nodes: &G, i: usize) -> f64 {
-        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        let (n0, n1) = (&nodes.node(i), &nodes.node(i + 1));
         if is_join(n0, n1) {
             return 0.0;
         }
@@ -101,10 +101,10 @@ pub fn profile_scaled<G: Grid + Sync + ?Sized>(nodes: &G, acc_max: &[f64; AXES],
     if n == 0 {
         return Profile { v: k };
     }
-    k[n - 1] = nodes[n - 1].cap.max(0.0);
+    k[n - 1] = nodes.node(n - 1).cap.max(0.0);
     // Backward: interval i's bound k[i] from k[i + 1].
     let back = |i: usize| {
-        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        let (n0, n1) = (&nodes.node(i), &nodes.node(i + 1));
         if is_join(n0, n1) {
             return Back { join: true, ub: n0.cap, n: 0, a: [0.0; 2 * AXES], k1: [0.0; 2 * AXES] };
         }
@@ -147,7 +147,7 @@ pub fn profile_scaled<G: Grid + Sync + ?Sized>(nodes: &G, acc_max: &[f64; AXES],
     // The forward pass overwrites the bound k[i + 1] with v[i + 1] once it has read it.
     let mut v = k;
     let fwd = |i: usize| {
-        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        let (n0, n1) = (&nodes.node(i), &nodes.node(i + 1));
         if is_join(n0, n1) {
             return Fwd { join: true, ds2: 0.0, n: 0, c: [0.0; 2 * AXES], d: [0.0; 2 * AXES] };
         }
