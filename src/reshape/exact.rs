@@ -728,7 +728,10 @@ fn root_from(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64, slope: &mut f64) -> f64 {
 fn bracket_and_solve(g: &dyn Fn(f64) -> f64, x0: f64, g0: f64, slope: f64) -> Option<(f64, f64)> {
     let dir = -g0.signum();
     let (mut a, mut ga) = (x0, g0);
-    let mut step = if slope > 0.0 && slope.is_finite() { SLOPE_REACH * g0.abs() / slope } else { g0.abs().max(1e-9) };
+    // A slope from a flat stretch (a stuck axis) may put the root beyond the bracket's reach:
+    // then the doubling from the residual, as without one.
+    let from_slope = SLOPE_REACH * g0.abs() / slope;
+    let mut step = if slope > 0.0 && from_slope < 1e3 { from_slope } else { g0.abs().max(1e-9) };
     let (mut b, mut gb) = (x0, g0);
     let mut found = false;
     while step < 1e3 {
@@ -898,6 +901,10 @@ mod tests {
         let with = calls.get() - 1;
         assert!((next - 0.0032).abs() < 1e-9 && (next - plain).abs() < 1e-11, "{next} {plain}");
         assert!(with * 2 < without, "{with} evaluations with the slope, {without} without");
+        // A slope from a flat stretch that puts the root out of the bracket's reach: the
+        // doubling finds it all the same.
+        let mut flat = 1e-12;
+        assert!((root_from(&g, 0.0, g(0.0), &mut flat) - 0.003).abs() < 1e-9);
     }
 
     #[test]
