@@ -104,7 +104,7 @@ pub fn plan(start: Vec3, moves: &[Move], limits: &Limits) -> Result<Trajectory, 
                 })?
             } else {
                 let prof = topp::profile(&path.nodes, &limits.acc_max_mm_s2);
-                sample::sample_ramped(&path, &prof, limits, start, end)
+                sample::sample_ramped(&path, prof, limits, start, end)
             }
         };
         let offset = traj.points.len() - 1;

@@ -7,7 +7,7 @@
 //! (u, du/ds, d2u/ds2 at the grid nodes), so every sample lies on the exact curve and its
 //! place along it is right to well under a nanometre (the second differences see 4 e / T^2).
 
-use super::grid::Grid;
+use super::grid::{Grid, Nodes};
 use super::path::{Node, Path};
 use super::topp::Profile;
 use crate::AXES;
@@ -252,18 +252,33 @@ pub(super) const RAMP_SHARE: usize = 10;
 /// stopped 0.16 um past its point on the Test 1 machine and took off 4.7 um off after the
 /// minute's dwell, against 0.04 um and 1.0 um with the plain stop. The stops inside a section
 /// are followed by a creep, which pins the drive whatever the stop's error.
-pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start: Vec3, end: Vec3) -> RunSamples {
+pub fn sample_ramped(path: &Path, prof: Profile, limits: &super::Limits, start: Vec3, end: Vec3) -> RunSamples {
     let nodes = &path.nodes;
     let n = nodes.len();
     let period_s = limits.period_s;
     if n < 2 {
-        return sample_planned(path, prof, period_s, start, end);
+        return sample_planned(path, &prof, period_s, start, end);
     }
-    let (dt, creep) = durations(nodes, prof, period_s);
+    let (dt, creep) = durations(nodes, &prof, period_s);
     if creep {
         // Crossed at the creep speed throughout: one law, as `sample_planned` makes it.
-        return samples_of(path, &law_between(nodes, prof, &dt, true, 0, n - 1, period_s), start, end);
+        let at = law_between(nodes, &prof, &dt, true, 0, n - 1, period_s);
+        drop((prof, dt));
+        return samples_of(path, &at, start, end);
     }
+    let at = ramped_law(nodes, &prof, &dt, limits);
+    // The profile and the intervals' durations (8 bytes a node each, 22 MB on a raster at F1500)
+    // are not held beside the samples.
+    drop((prof, dt));
+    samples_of(path, &at, start, end)
+}
+
+/// The time law of [`sample_ramped`] on a grid of at least two nodes whose `dt` are the
+/// intervals' durations: each stretch between the run's exact stops averaged where its samples
+/// stay within the limits.
+fn ramped_law(nodes: &Nodes, prof: &Profile, dt: &[f64], limits: &super::Limits) -> Vec<(usize, f64)> {
+    let n = nodes.len();
+    let period_s = limits.period_s;
     // Stretches between the run's exact stops, by their first and last node.
     let mut bounds = vec![0];
     bounds.extend((1..n - 1).filter(|&i| prof.v[i] <= 0.0));
@@ -274,7 +289,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
         if nodes.node(b).s <= nodes.node(a).s {
             continue;
         }
-        let plain = law_between(nodes, prof, &dt, false, a, b, period_s);
+        let plain = law_between(nodes, prof, dt, false, a, b, period_s);
         // The run's last stretch stops as planned (see above).
         if b == n - 1 {
             at.extend(plain);
@@ -299,7 +314,7 @@ pub fn sample_ramped(path: &Path, prof: &Profile, limits: &super::Limits, start:
         // No stretch with a length (nodes a few ulps apart): the run is its end.
         at.push((0, nodes.node(0).s));
     }
-    samples_of(path, &at, start, end)
+    at
 }
 
 /// The grid interval (a node index of the whole path) and arc length of every sample of the
