@@ -245,11 +245,6 @@ impl Nodes {
         let h = self.head.len();
         if i < h { self.head.node(i) } else { self.tail.node(i - h) }
     }
-
-    /// The nodes one by one, when they were built in one piece (`build` without `split`).
-    pub fn whole(&self) -> Option<Vec<Node>> {
-        self.tail.is_empty().then(|| (0..self.head.len()).map(|i| self.head.node(i)).collect())
-    }
 }
 
 /// The nodes of a grid, however they are stored.
@@ -330,7 +325,7 @@ mod tests {
                 let moves = lines(&pts[..len]);
                 let one = build_in(&moves, &limits, true, usize::MAX);
                 let two = build_in(&moves, &limits, true, 2);
-                assert!(one.nodes.whole().is_some() && two.nodes.whole().is_none());
+                assert!(one.nodes.tail.is_empty() && !two.nodes.tail.is_empty());
                 assert_eq!(one.nodes.len(), two.nodes.len());
                 assert_eq!(one.pieces.len(), two.pieces.len());
                 for i in 0..one.nodes.len() {

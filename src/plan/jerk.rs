@@ -22,6 +22,7 @@
 use rayon::prelude::*;
 
 use super::Limits;
+use super::grid::Nodes;
 use super::path::{ACC_MARGIN, Node, Path};
 use super::sample::{self, RunSamples, arr, average, mark_move_ends, point_at, time_law};
 use super::topp::{self, Profile};
@@ -70,9 +71,7 @@ pub fn window(limits: &Limits, acc: &[f64; AXES]) -> Option<usize> {
 /// Plans and samples a run of feed moves under the jerk limits as well. `None` when some
 /// stretch still exceeds a limit after the last pass.
 pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> Option<RunSamples> {
-    // The stretches are slices of the grid: it is built in one piece for this planner.
-    let owned = path.nodes.whole()?;
-    let nodes = &owned[..];
+    let nodes = &path.nodes;
     let n = nodes.len();
     if n < 2 {
         return Some(sample::sample_planned(path, &Profile { v: Vec::new() }, limits.period_s, start, end));
@@ -81,7 +80,7 @@ pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> O
     let caps = first_caps(nodes, limits);
     // Stretches between exact stops, by their first and last node.
     let mut bounds = vec![0];
-    bounds.extend((1..n - 1).filter(|&i| nodes[i].cap <= 0.0));
+    bounds.extend((1..n - 1).filter(|&i| nodes.node(i).cap <= 0.0));
     bounds.push(n - 1);
     let mut points: Vec<[f64; AXES]> = vec![arr(start)];
     let mut move_end = vec![0; path.move_end_s.len()];
@@ -89,12 +88,12 @@ pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> O
     mark_move_ends(&path.move_end_s, 0.0, 0, &mut next, &mut move_end);
     for w in bounds.windows(2) {
         let (a, b) = (w[0], w[1]);
-        if nodes[b].s <= nodes[a].s {
+        if nodes.node(b).s <= nodes.node(a).s {
             continue;
         }
         let p0 = points[points.len() - 1];
-        let p1 = if b == n - 1 { arr(end) } else { arr(point_at(path, b, nodes[b].s)) };
-        let (acc, m) = stretch_acc(&nodes[a..=b], limits, &caps[a..=b])?;
+        let p1 = if b == n - 1 { arr(end) } else { arr(point_at(path, b, nodes.node(b).s)) };
+        let (acc, m) = stretch_acc(copy_of(nodes, a, b), limits, &caps[a..=b])?;
         let st = Stretch { path, nodes, limits, a, b, m, acc, caps: &caps[a..=b] };
         let (sf, pts) = st.plan(p0, p1)?;
         let offset = points.len() - 1;
@@ -117,25 +116,28 @@ pub fn sample_limited(path: &Path, limits: &Limits, start: Vec3, end: Vec3) -> O
 /// a share of each axis's limit, x''' from the change of the curvature vector over the distance
 /// three periods cover (the samples see no shorter feature: a blend crossed within a period
 /// turns the velocity without a jerk of its own), the speed that distance takes refined once.
-fn first_caps(nodes: &[Node], limits: &Limits) -> Vec<f64> {
+fn first_caps(nodes: &Nodes, limits: &Limits) -> Vec<f64> {
     let n = nodes.len();
-    let mut caps: Vec<f64> = nodes.iter().map(|n| n.cap).collect();
+    let static_caps: Vec<f64> = (0..n).map(|i| nodes.node(i).cap).collect();
+    let mut caps = static_caps.clone();
     for _ in 0..2 {
-        let mut next: Vec<f64> = nodes.iter().map(|n| n.cap).collect();
+        let mut next = static_caps.clone();
         let mut j = 0;
         for i in 0..n {
             let reach = 3.0 * limits.period_s * caps[i].sqrt().min(limits.feed_max_mm_s);
             j = j.max(i);
-            while j + 1 < n && nodes[j].s - nodes[i].s < reach {
+            let (ni, mut nj) = (nodes.node(i), nodes.node(j));
+            while j + 1 < n && nj.s - ni.s < reach {
                 j += 1;
+                nj = nodes.node(j);
             }
-            let ds = (nodes[j].s - nodes[i].s).max(reach);
+            let ds = (nj.s - ni.s).max(reach);
             if ds <= 0.0 {
                 continue;
             }
             for a in 0..AXES {
                 let Some(jm) = limits.jerk_max_mm_s3[a] else { continue };
-                let g = (nodes[j].curv[a] - nodes[i].curv[a]).abs() / ds;
+                let g = (nj.curv[a] - ni.curv[a]).abs() / ds;
                 if g > 0.0 {
                     let cap = (GEOMETRIC_SHARE * jm / g).powf(2.0 / 3.0);
                     next[i] = next[i].min(cap);
@@ -151,8 +153,7 @@ fn first_caps(nodes: &[Node], limits: &Limits) -> Vec<f64> {
 /// The accelerations a stretch is planned with, and its window. Where the jerk limit rather
 /// than the acceleration limit decides (A^2 / J above the axis's top speed V), the S-curve of
 /// least time accelerates at most sqrt(V J): so does the stretch, with the window that gives.
-fn stretch_acc(nodes: &[Node], limits: &Limits, caps: &[f64]) -> Option<([f64; AXES], usize)> {
-    let mut work = nodes.to_vec();
+fn stretch_acc(mut work: Vec<Node>, limits: &Limits, caps: &[f64]) -> Option<([f64; AXES], usize)> {
     for (w, &c) in work.iter_mut().zip(caps) {
         w.cap = c;
     }
@@ -171,11 +172,16 @@ fn stretch_acc(nodes: &[Node], limits: &Limits, caps: &[f64]) -> Option<([f64; A
     Some((acc, window(limits, &ramps)?))
 }
 
+/// Nodes `a..=b` of the grid, to be planned with caps and accelerations of their own.
+fn copy_of(nodes: &Nodes, a: usize, b: usize) -> Vec<Node> {
+    (a..=b).map(|i| nodes.node(i)).collect()
+}
+
 /// One stretch of the run between exact stops: nodes `a..=b`, at rest at both ends.
 struct Stretch<'p, 'a> {
     path: &'p Path<'a>,
     /// The whole grid of the path.
-    nodes: &'p [Node],
+    nodes: &'p Nodes,
     limits: &'p Limits,
     a: usize,
     b: usize,
@@ -194,15 +200,11 @@ struct Fix {
 }
 
 impl Stretch<'_, '_> {
-    fn nodes(&self) -> &[Node] {
-        &self.nodes[self.a..=self.b]
-    }
-
     /// The averaged time law and its samples (from `p0` to `p1`, both exact).
     fn plan(&self, p0: [f64; AXES], p1: [f64; AXES]) -> Option<(Vec<f64>, Vec<[f64; AXES]>)> {
-        let nodes = self.nodes();
-        let n = nodes.len();
-        let mut work: Vec<Node> = nodes.to_vec();
+        let mut work = copy_of(self.nodes, self.a, self.b);
+        let n = work.len();
+        let s_end = work[n - 1].s;
         for (w, &c) in work.iter_mut().zip(self.caps) {
             w.cap = c;
         }
@@ -210,7 +212,7 @@ impl Stretch<'_, '_> {
         for pass in 0..MAX_PASSES {
             let prof = topp::profile_scaled(&work, &self.acc, Some(&acc_f));
             let mut su: Vec<f64> = time_law(&work, &prof, self.limits.period_s).iter().map(|&(_, s)| s).collect();
-            su.push(nodes[n - 1].s);
+            su.push(s_end);
             let sf = average(&su, self.m);
             let at = sample::intervals(self.nodes, self.a, self.b, &sf);
             let mut points: Vec<[f64; AXES]> = Vec::with_capacity(sf.len());
@@ -259,8 +261,7 @@ impl Stretch<'_, '_> {
     /// The static cap on the squared speed at arc length `s` in interval `i`, linear between
     /// the nodes (as the profile's v is), the stretch's ends (at rest) left out.
     fn static_cap(&self, i: usize, s: f64) -> f64 {
-        let nodes = self.nodes;
-        let (n0, n1) = (&nodes[i], &nodes[i + 1]);
+        let (n0, n1) = (self.nodes.node(i), self.nodes.node(i + 1));
         let (c0, c1) = match (i == self.a, i + 1 == self.b) {
             (true, true) => return f64::INFINITY,
             (true, false) => (n1.cap, n1.cap),
@@ -289,7 +290,7 @@ impl Stretch<'_, '_> {
             let (x0, x1, x2, x3) = (p(0), p(1), p(2), p(3));
             let d2s = s(0) - 2.0 * s(1) + s(2);
             let d3s = s(0) - 3.0 * s(1) + 3.0 * s(2) - s(3);
-            let tan = &self.nodes[at[k].0].tan;
+            let tan = &self.nodes.node(at[k].0).tan;
             let mut fix = Fix { k, cap: 1.0, acc: 1.0 };
             for a in 0..AXES {
                 let vel = (x0[a] - x1[a]).abs() / t;

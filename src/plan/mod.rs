@@ -94,7 +94,8 @@ pub fn plan(start: Vec3, moves: &[Move], limits: &Limits) -> Result<Trajectory, 
             sample::sample_timed(&path, moves, limits.period_s, start)
         } else {
             let jerk = limits.jerk_max_mm_s3.iter().any(Option::is_some);
-            // The jerk-limited planner works on slices of the grid: built in one piece.
+            // The jerk-limited planner copies each stretch of the grid; the grid is built in one
+            // piece for it (a grid built in halves differs in its arc lengths' last bits).
             let path = grid::build(moves, limits, true, !jerk);
             let end = moves.last().map_or(start, |m| m.curve.end_point());
             if jerk {
